@@ -5,15 +5,30 @@ One command, prints a table::
     .venv/bin/python bench/load.py                       # 100, 500, 1000 clients; shared and naive
     .venv/bin/python bench/load.py --clients 1000 --modes shared --seconds 20
 
-For each (mode, N) it starts ``comity serve`` in a subprocess (``--broadcast shared``,
-the server's fan-out, or ``naive``: per-client encoding and an awaited send per client
-inside the tick), starts N websocket clients in another subprocess (one player and
-``--per-instance - 1`` observers per instance, since the default scenario has one
-person seat), lets them warm up, measures for ``--seconds``, then stops the server
-with SIGTERM and reads the late-tick counts from the session logs' footers.
+For each (mode, N) it starts ``comity serve`` in a subprocess, starts N websocket
+clients in another subprocess (one player and ``--per-instance - 1`` observers per
+instance, since the default scenario has one person seat), lets them warm up,
+measures for ``--seconds``, then stops the server with SIGTERM. The modes:
+``shared`` is the server as it ships (a state encoded once per instance and framed
+once for its observers, written to each idle client at once, queued for a busy one);
+``naive`` encodes each client's state separately and awaits each send in turn
+inside the tick (``--broadcast naive``), for comparison.
 
-Columns: late ticks (share of all ticks that started more than a quarter period
-late), state latency p50/p99 (client receipt time minus the server's tick time
+The server writes each tick's wall-clock time and lateness into its session log;
+only the ticks inside the measurement window count (not the connection phase or
+the warm-up). Beside them runs a *stall meter* (``--meter``): a process at real-time
+priority (``SCHED_FIFO`` where allowed) that asks to wake every millisecond and
+records every wake-up more than 2 ms late. When it is late, nothing in the guest
+could run: the virtual machine itself was paused by its host (on these shared
+machines both vCPUs freeze together for 20-250 ms, about twice a second when the
+host is busy; the kernel's ``hrtimer: interrupt took ... ns`` lines are the same
+thing). A late tick is *explained by a stall* when its lateness minus the time the
+meter saw frozen between the tick's due time and its start is within the quarter
+period; the rest are the server's own late ticks (including those delayed by the
+backlog after a stall).
+
+Columns: late ticks (share of the window's ticks that started more than a quarter
+period late), the same net of platform stalls, state latency p50/p99 (client receipt time minus the server's tick time
 stamped in ``state.time``; same machine, same clock), states received a second,
 server and client CPU (percent of one core over the window), the server's CPU
 time per state delivered in microseconds (the column least sensitive to other
@@ -25,6 +40,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import base64
+import bisect
 import contextlib
 import json
 import os
@@ -36,6 +52,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Final
 
 __all__ = ["main"]
 
@@ -48,8 +65,10 @@ def _raise_fd_limit() -> None:
         resource.setrlimit(resource.RLIMIT_NOFILE, (hard, hard))
 
 
-def _cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+def _cpu_seconds(pid: int, tid: int | None = None) -> float:
+    """CPU seconds of process ``pid`` (or of its thread ``tid``)."""
+    path = f"/proc/{pid}/stat" if tid is None else f"/proc/{pid}/task/{tid}/stat"
+    fields = Path(path).read_text().rsplit(")", 1)[1].split()
     ticks = os.sysconf("SC_CLK_TCK")
     return (int(fields[11]) + int(fields[12])) / ticks
 
@@ -207,10 +226,10 @@ async def _worker(url: str, n: int, per: int, warmup: float, seconds: float, hz:
     await asyncio.sleep(warmup)
     window[:] = [time.time(), time.time() + seconds]
     cpu0 = time.process_time()
-    print("MEASURING", flush=True)
+    print(f"MEASURING {window[0]:.6f}", flush=True)
     await asyncio.sleep(seconds)
     cpu1 = time.process_time()
-    print("DONE", flush=True)
+    print(f"DONE {time.time():.6f}", flush=True)
     await asyncio.sleep(0.2)
     lat.sort()
 
@@ -246,13 +265,38 @@ def _long_scenario(out: str) -> str:
     return str(path)
 
 
-def _start_server(mode: str, hz: float, log_dir: str, sets: list[str], scenario: str) -> tuple[subprocess.Popen, int]:
+def _cores() -> tuple[set[int] | None, set[int] | None]:
+    """The cores for the server (and its stall meter) and for the load generator.
+
+    With two or more cores the server gets the first and the clients the rest, so the
+    two do not compete and the meter watches the server's own core; with one, nothing
+    is pinned.
+    """
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return None, None
+    return {cpus[0]}, set(cpus[1:])
+
+
+def _pinned(cpus: set[int] | None, then=None):
+    def pre() -> None:
+        if cpus is not None:
+            os.sched_setaffinity(0, cpus)
+        if then is not None:
+            then()
+
+    return pre
+
+
+def _start_server(
+    mode: str, hz: float, log_dir: str, sets: list[str], scenario: str, cpus: set[int] | None = None
+) -> tuple[subprocess.Popen, int]:
     cmd = [sys.executable, "-m", "comity", "serve", "--port", "0", "--tick-hz", str(hz), "--log-dir", log_dir]
     cmd += ["--scenario", scenario]
     cmd += ["--broadcast", mode, "--grace", "5"]
     for s in sets:
         cmd += ["--set", s]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=_raise_fd_limit)
+    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=_pinned(cpus, _raise_fd_limit))
     assert proc.stderr is not None
     deadline = time.time() + 60
     while time.time() < deadline:
@@ -266,23 +310,120 @@ def _start_server(mode: str, hz: float, log_dir: str, sets: list[str], scenario:
     raise RuntimeError(f"the server did not start: {proc.stderr.read()}")
 
 
-def _late_ticks(log_dir: str) -> tuple[int, int]:
-    late = ticks = 0
-    for p in Path(log_dir).glob("*.jsonl"):
-        lines = p.read_text().splitlines()
-        if not lines:
+#: The server setups compared (``comity serve --broadcast MODE``).
+MODES: Final = ("shared", "naive")
+
+#: The stall meter asks to wake this often, and records a wake-up later than the slack.
+METER_PERIOD_S: Final = 0.001
+METER_SLACK_S: Final = 0.002
+
+
+def _meter(path: str) -> None:
+    """Run the stall meter until killed, appending ``start end`` (wall-clock) per stall to ``path``.
+
+    It runs at ``SCHED_FIFO`` priority where the user may (root does), so no process in
+    the guest delays it: a late wake-up means the whole virtual machine was not running.
+    """
+    policy = "fifo"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+    except (AttributeError, PermissionError, OSError):
+        policy = "normal"
+        with contextlib.suppress(OSError):
+            os.nice(-20)
+    offset = time.time() - time.perf_counter()
+    with open(path, "w", buffering=1) as out:
+        out.write(f"# policy {policy}\n")
+        due = time.perf_counter()
+        while True:
+            due += METER_PERIOD_S
+            delay = due - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            now = time.perf_counter()
+            if now - due > METER_SLACK_S:
+                out.write(f"{due + offset:.6f} {now + offset:.6f}\n")
+                due = now
+
+
+def _read_stalls(path: str) -> tuple[str, list[tuple[float, float]]]:
+    policy, stalls = "?", []
+    for line in Path(path).read_text().splitlines():
+        if line.startswith("# policy"):
+            policy = line.split()[-1]
+        elif line.strip():
+            a, b = line.split()
+            stalls.append((float(a), float(b)))
+    return policy, stalls
+
+
+def frozen_between(stalls: list[tuple[float, float]], a: float, b: float) -> float:
+    """Seconds of ``[a, b]`` covered by the sorted, disjoint ``stalls`` intervals."""
+    i = max(0, bisect.bisect_right(stalls, (a, float("inf"))) - 1)
+    total = 0.0
+    while i < len(stalls) and stalls[i][0] < b:
+        total += max(0.0, min(b, stalls[i][1]) - max(a, stalls[i][0]))
+        i += 1
+    return total
+
+
+def classify_ticks(
+    ticks: list[tuple[float, float]], stalls: list[tuple[float, float]], threshold_s: float
+) -> tuple[int, int]:
+    """Count the late ticks and those of them explained by platform stalls.
+
+    Args:
+        ticks: ``(start, lateness)`` of each tick, wall-clock seconds.
+        stalls: sorted, disjoint ``(start, end)`` intervals when the machine was frozen.
+        threshold_s: a tick later than this is late.
+
+    Returns:
+        ``(late, explained)``: a late tick is explained when its lateness less the frozen
+        time between its due time and its start is within ``threshold_s``.
+    """
+    late = explained = 0
+    for start, lateness in ticks:
+        if lateness <= threshold_s:
             continue
-        with contextlib.suppress(ValueError):
-            foot = json.loads(lines[-1])
-            if foot.get("kind") == "footer":
-                late += foot["timing"]["late"]
-                ticks += foot["timing"]["ticks"]
-    return late, ticks
+        late += 1
+        if lateness - frozen_between(stalls, start - lateness, start) <= threshold_s:
+            explained += 1
+    return late, explained
+
+
+def _window_ticks(log_dir: str, t0: float, t1: float) -> list[tuple[float, float]]:
+    """``(time, lateness)`` of every tick line of the logs in ``log_dir`` that ran in ``[t0, t1]``."""
+    out = []
+    for p in Path(log_dir).glob("*.jsonl"):
+        for line in p.read_text().splitlines():
+            if not line.startswith('{"kind":"tick"'):
+                continue
+            with contextlib.suppress(ValueError, KeyError):
+                rec = json.loads(line)
+                if t0 <= rec["time"] <= t1:
+                    out.append((rec["time"], rec["late_ms"] / 1000))
+    return out
+
+
+def _stall_summary(stalls: list[tuple[float, float]], t0: float, t1: float) -> dict:
+    inside = [(max(a, t0), min(b, t1)) for a, b in stalls if b > t0 and a < t1]
+    lengths = [b - a for a, b in inside]
+    return {
+        "stalls": len(lengths),
+        "stalls_over_25ms": sum(1 for x in lengths if x > 0.025),
+        "longest_stall_ms": 1000 * max(lengths, default=0.0),
+        "frozen_pct": 100 * sum(lengths) / max(1e-9, t1 - t0),
+    }
 
 
 def _one(mode: str, n: int, args: argparse.Namespace) -> dict:
     log_dir = tempfile.mkdtemp(prefix=f"comity-load-{mode}-{n}-", dir=args.out)
-    server, port = _start_server(mode, args.hz, log_dir, args.set, _long_scenario(args.out))
+    server_cpus, client_cpus = _cores() if args.pin else (None, None)
+    server, port = _start_server(mode, args.hz, log_dir, args.set, _long_scenario(args.out), server_cpus)
+    stall_path = str(Path(log_dir) / "stalls.txt")
+    meter = subprocess.Popen(
+        [sys.executable, __file__, "--meter", stall_path], cwd=ROOT, preexec_fn=_pinned(server_cpus)
+    )
     try:
         worker = subprocess.Popen(
             [
@@ -298,15 +439,18 @@ def _one(mode: str, n: int, args: argparse.Namespace) -> dict:
             ],
             cwd=ROOT,
             stdout=subprocess.PIPE,
+            preexec_fn=_pinned(client_cpus),
             text=True,
         )
         assert worker.stdout is not None
         cpu0 = rss = None
         for line in worker.stdout:
             if line.startswith("MEASURING"):
-                cpu0, t0 = _cpu_seconds(server.pid), time.time()
+                cpu0, t0, w0 = _cpu_seconds(server.pid), time.time(), float(line.split()[1])
+                main0 = _cpu_seconds(server.pid, server.pid)
             elif line.startswith("DONE"):
-                cpu1, t1 = _cpu_seconds(server.pid), time.time()
+                cpu1, t1, w1 = _cpu_seconds(server.pid), time.time(), float(line.split()[1])
+                main1 = _cpu_seconds(server.pid, server.pid)
                 rss = _rss_mb(server.pid)
             elif line.startswith("{"):
                 result = json.loads(line)
@@ -314,16 +458,31 @@ def _one(mode: str, n: int, args: argparse.Namespace) -> dict:
         if cpu0 is None or rss is None:
             raise RuntimeError("the client worker failed")
         result["server_cpu_pct"] = 100 * (cpu1 - cpu0) / (t1 - t0)
+        result["loop_cpu_pct"] = 100 * (main1 - main0) / (t1 - t0)
         result["server_us_per_state"] = 1e6 * (cpu1 - cpu0) / max(1.0, result["states_per_s"] * (t1 - t0))
         result["server_rss_mb"], result["server_peak_mb"] = rss
     finally:
+        meter.kill()
+        meter.wait()
         server.send_signal(signal.SIGTERM)
         try:
             server.wait(60)
         except subprocess.TimeoutExpired:
             server.kill()
-    late, ticks = _late_ticks(log_dir)
-    result.update(mode=mode, n=n, late=late, ticks=ticks, late_pct=100 * late / max(1, ticks))
+    ticks = _window_ticks(log_dir, w0, w1)
+    policy, stalls = _read_stalls(stall_path)
+    late, explained = classify_ticks(ticks, stalls, 0.25 / args.hz)
+    result.update(
+        mode=mode,
+        n=n,
+        late=late,
+        ticks=len(ticks),
+        late_pct=100 * late / max(1, len(ticks)),
+        net_late=late - explained,
+        net_late_pct=100 * (late - explained) / max(1, len(ticks)),
+        meter_policy=policy,
+        **_stall_summary(stalls, w0, w1),
+    )
     return result
 
 
@@ -331,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its table (``--json`` prints the rows as JSON)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--clients", type=int, nargs="+", default=[100, 500, 1000])
-    parser.add_argument("--modes", nargs="+", default=["shared", "naive"], choices=["shared", "naive"])
+    parser.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
     parser.add_argument("--per-instance", type=int, default=10, help="clients per instance (1 player + observers)")
     parser.add_argument("--hz", type=float, default=10.0)
     parser.add_argument("--seconds", type=float, default=10.0, help="measurement window")
@@ -340,7 +499,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=str(ROOT / "out"), help="parent of the temporary log directories")
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--worker", nargs=6, help=argparse.SUPPRESS)
+    parser.add_argument("--meter", help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--no-pin",
+        dest="pin",
+        action="store_false",
+        help="do not pin the server (and the stall meter) to the first core and the clients to the others",
+    )
     args = parser.parse_args(argv)
+    if args.meter:
+        _meter(args.meter)
+        return 0
     if args.worker:
         url, n, per, warm, secs, hz = args.worker
         print(json.dumps(asyncio.run(_worker(url, int(n), int(per), float(warm), float(secs), float(hz)))))
@@ -355,8 +524,9 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(rows, indent=2))
         return 0
     head = (
-        f"{'mode':7} {'clients':>7} {'late %':>7} {'p50 ms':>7} {'p99 ms':>7} {'states/s':>9} {'of':>6} "
-        f"{'srv cpu%':>8} {'us/state':>8} {'cli cpu%':>8} {'srv MB':>7} {'peak MB':>7} {'errors':>6}"
+        f"{'mode':7} {'clients':>7} {'ticks':>6} {'late %':>7} {'net %':>6} {'p50 ms':>7} {'p99 ms':>7} "
+        f"{'states/s':>9} {'of':>6} "
+        f"{'srv cpu%':>8} {'loop %':>6} {'us/state':>8} {'cli cpu%':>8} {'srv MB':>7} {'peak MB':>7} {'errors':>6}"
     )
     load = os.getloadavg()
     print(
@@ -366,10 +536,17 @@ def main(argv: list[str] | None = None) -> int:
     print(head)
     for r in rows:
         print(
-            f"{r['mode']:7} {r['clients']:7d} {r['late_pct']:7.2f} {r['p50_ms']:7.1f} {r['p99_ms']:7.1f} "
+            f"{r['mode']:7} {r['clients']:7d} {r['ticks']:6d} {r['late_pct']:7.2f} {r['net_late_pct']:6.2f} "
+            f"{r['p50_ms']:7.1f} {r['p99_ms']:7.1f} "
             f"{r['states_per_s']:9.0f} {r['expected_per_s']:6.0f} {r['server_cpu_pct']:8.0f} "
-            f"{r['server_us_per_state']:8.1f} "
+            f"{r['loop_cpu_pct']:6.0f} {r['server_us_per_state']:8.1f} "
             f"{r['client_cpu_pct']:8.0f} {r['server_rss_mb']:7.0f} {r['server_peak_mb']:7.0f} {r['errors']:6d}"
+        )
+    print(f"platform stalls in each window (the machine frozen; stall meter at {rows[0]['meter_policy']} priority):")
+    for r in rows:
+        print(
+            f"  {r['mode']:7} {r['clients']:5d} clients: {r['stalls']} stalls over 2 ms, {r['stalls_over_25ms']} over "
+            f"25 ms, longest {r['longest_stall_ms']:.0f} ms, {r['frozen_pct']:.1f} % of the window frozen"
         )
     return 0
 

@@ -436,7 +436,7 @@ class Instance:
                 self.stats.skipped += missed
                 k += missed
             try:
-                self._tick(loop)
+                self._tick(loop, late)
             except Exception:  # our bug (or a controller's): end this episode cleanly, keep the server
                 log.exception("instance %s: tick %s failed", self.id, self.world.tick)
                 self.close("internal_error")
@@ -489,7 +489,7 @@ class Instance:
                 obs = ctl.observe(self.world)
                 seat.job = loop.run_in_executor(None, ctl.decide, obs)
 
-    def _tick(self, loop: asyncio.AbstractEventLoop) -> None:
+    def _tick(self, loop: asyncio.AbstractEventLoop, late_s: float = 0.0) -> None:
         world = self.world
         actions = self._collect_actions(time.monotonic())
         chat = self._chat
@@ -517,6 +517,8 @@ class Instance:
                 {
                     "kind": "tick",
                     "tick": tick,
+                    "time": round(snap["time"], 4),
+                    "late_ms": round(max(0.0, late_s) * 1000, 2),
                     "actions": actions,
                     "positions": {e["id"]: e["pos"] for e in snap["entities"]},
                     "objects": snap["objects"],
@@ -544,7 +546,7 @@ class Instance:
     def _broadcast_state(self, events: list[Any]) -> dict[str, Any]:
         snap = self._named_snapshot()
         notices, self._notices = self._notices, []
-        now = time.time()
+        now = snap["time"] = time.time()
         if self.config.broadcast == "naive":
             self._naive_out = self._naive_frames(snap, events, notices, now)
             return snap

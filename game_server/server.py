@@ -38,7 +38,9 @@ from typing import Any, Final
 
 from websockets.asyncio.server import Server, ServerConnection, broadcast, serve
 from websockets.exceptions import ConnectionClosed
+from websockets.frames import Frame, Opcode
 from websockets.http11 import Request, Response
+from websockets.protocol import State
 
 from game_server import protocol
 from game_server.instance import ControllerFactory, Instance, InstanceConfig, JoinError, Phase, Seat
@@ -147,11 +149,18 @@ class ServerConfig:
     hello_timeout_s: float = 10.0
 
 
+def text_frame(text: str) -> bytes:
+    """The bytes of a server's websocket text frame carrying ``text`` (unmasked, no extension)."""
+    return Frame(Opcode.TEXT, text.encode()).serialize(mask=False)
+
+
 class Client:
     """One connection: its state, rate limiter, send queue and writer task."""
 
     def __init__(self, ws: ServerConnection, config: ServerConfig) -> None:
         self.ws = ws
+        #: prepared frames may be written as they are (no extension, such as compression, rewrites them)
+        self._raw = not ws.protocol.extensions
         self.config = config
         self.name = "?"
         self.state = ConnState.OPEN
@@ -179,7 +188,7 @@ class Client:
         """
         if self._idle():
             if self._can_take_state():
-                broadcast((self.ws,), text)
+                self._write_frame(text_frame(text)) if self._raw else broadcast((self.ws,), text)
             return
         self._queue_state(text)
 
@@ -187,17 +196,27 @@ class Client:
     def push_state_many(clients: Sequence[Client], text: str) -> None:
         """:meth:`push_state` of one frame to many clients (an instance's observers).
 
-        The idle ones get it in one ``websockets`` ``broadcast``, which encodes the frame
-        once for all of them; the others queue it as :meth:`push_state` does.
+        The websocket frame is built once and its bytes written to each idle client (a
+        server's frames are unmasked and, without compression, the same for every
+        connection; ``websockets``' own ``broadcast`` frames the message once per
+        connection); the others queue it as :meth:`push_state` does.
         """
-        idle = []
+        frame: bytes | None = None
         for c in clients:
             if not c._idle():
                 c._queue_state(text)
             elif c._can_take_state():
-                idle.append(c.ws)
-        if idle:
-            broadcast(idle, text)
+                if not c._raw:
+                    broadcast((c.ws,), text)
+                    continue
+                if frame is None:
+                    frame = text_frame(text)
+                c._write_frame(frame)
+
+    def _write_frame(self, frame: bytes) -> None:
+        """Write a prepared frame if the connection is open (``broadcast`` skips the others too)."""
+        if self.ws.protocol.state is State.OPEN:
+            self.ws.transport.write(frame)
 
     def _idle(self) -> bool:
         return not self._busy and not self._frames and self._close is None and self._state is None

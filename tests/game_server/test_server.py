@@ -481,3 +481,25 @@ def test_observers_share_one_state_frame_and_one_that_never_reads_does_not_hold_
                 await ws.close()
 
     run(main())
+
+
+def test_each_tick_line_records_when_it_ran_and_how_late(tmp_path: Path) -> None:
+    async def main() -> dict[int, float]:
+        async with running_server(tmp_path) as server:
+            ws, _ = await join(server, "ann")
+            seen: dict[int, float] = {}
+            while len(seen) < 5:
+                state = await recv_until(ws, lambda m: m["type"] == "state")
+                seen[state["tick"]] = state["time"]
+            await ws.close()
+            return seen
+
+    seen = run(main())
+    log = read_log(next((tmp_path / "logs").glob("*.jsonl")))
+    by_tick = {t["tick"]: t for t in log.ticks}
+    both = [tick for tick in seen if tick in by_tick]
+    assert len(both) >= 3
+    for tick in both:  # the state a client gets carries the time its tick line records
+        assert by_tick[tick]["time"] == round(seen[tick], 4)
+    times = [t["time"] for t in log.ticks]
+    assert times == sorted(times) and all(t["late_ms"] >= 0 for t in log.ticks)
