@@ -483,7 +483,37 @@ def _one(mode: str, n: int, args: argparse.Namespace) -> dict:
         meter_policy=policy,
         **_stall_summary(stalls, w0, w1),
     )
+    result["_trace"] = (w0, w1, ticks, stalls)  # for the plot; not printed
     return result
+
+
+def _plot(rows: list[dict], path: Path, threshold_s: float) -> None:
+    """Each run's tick lateness over its window, with the stall meter's freezes shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(rows), 1, figsize=(12, 2.2 * len(rows)), squeeze=False, sharex=True)
+    for ax, r in zip(axes[:, 0], rows, strict=True):
+        w0, w1, ticks, stalls = r["_trace"]
+        for a, b in stalls:
+            if b > w0 and a < w1:
+                ax.axvspan(a - w0, b - w0, color="tab:red", alpha=0.25, lw=0)
+        ax.plot([t - w0 for t, _ in ticks], [1000 * x for _, x in ticks], ".", ms=1.5, color="tab:blue")
+        ax.axhline(1000 * threshold_s, color="k", lw=0.8, ls="--")
+        ax.set_ylabel("late (ms)")
+        ax.set_title(
+            f"{r['mode']}, {r['clients']} clients: {r['late_pct']:.2f} % late, {r['net_late_pct']:.2f} % net of "
+            f"freezes (red: machine frozen, {r['frozen_pct']:.1f} % of the window)",
+            fontsize=9,
+        )
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("seconds into the measurement window")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -498,6 +528,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--set", action="append", default=["door_time=3000 s"], help="scenario parameter")
     parser.add_argument("--out", default=str(ROOT / "out"), help="parent of the temporary log directories")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--png", default=str(ROOT / "out" / "load.png"), help="plot of each run's tick lateness")
     parser.add_argument("--worker", nargs=6, help=argparse.SUPPRESS)
     parser.add_argument("--meter", help=argparse.SUPPRESS)
     parser.add_argument(
@@ -520,6 +551,14 @@ def main(argv: list[str] | None = None) -> int:
         for mode in args.modes:
             print(f"running {mode} with {n} clients...", file=sys.stderr, flush=True)
             rows.append(_one(mode, n, args))
+    if args.png:
+        try:
+            _plot(rows, Path(args.png), 0.25 / args.hz)
+            print(f"wrote {args.png}", file=sys.stderr)
+        except ImportError:
+            print("no plot: matplotlib is not installed (pip install -e '.[plots]')", file=sys.stderr)
+    for r in rows:
+        r.pop("_trace", None)
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
