@@ -4,6 +4,7 @@ One command, prints a table::
 
     .venv/bin/python bench/load.py                       # 100, 500, 1000 clients; shared and naive
     .venv/bin/python bench/load.py --clients 1000 --modes shared --seconds 20
+    .venv/bin/python bench/load.py --idle-stalls 20         # the machine's freezes, no server
 
 For each (mode, N) it starts ``comity serve`` in a subprocess, starts N websocket
 clients in another subprocess (one player and ``--per-instance - 1`` observers per
@@ -487,6 +488,28 @@ def _one(mode: str, n: int, args: argparse.Namespace) -> dict:
     return result
 
 
+def _idle_stalls(seconds: float, out: Path) -> int:
+    """The stall meter alone on each core in turn (no server, no clients): the machine's own freezes."""
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"stall meter alone, {seconds:g} s on each core, load average {os.getloadavg()[0]:.1f}:")
+    for cpu in sorted(os.sched_getaffinity(0)):
+        path = str(out / f"idle-stalls-cpu{cpu}.txt")
+        meter = subprocess.Popen([sys.executable, __file__, "--meter", path], cwd=ROOT, preexec_fn=_pinned({cpu}))
+        time.sleep(0.5)
+        t0 = time.time()
+        time.sleep(seconds)
+        t1 = time.time()
+        meter.kill()
+        meter.wait()
+        policy, stalls = _read_stalls(path)
+        r = _stall_summary(stalls, t0, t1)
+        print(
+            f"  core {cpu} ({policy} priority): {r['stalls']} stalls over 2 ms, {r['stalls_over_25ms']} over 25 ms, "
+            f"longest {r['longest_stall_ms']:.0f} ms, {r['frozen_pct']:.1f} % of the time frozen"
+        )
+    return 0
+
+
 def _plot(rows: list[dict], path: Path, threshold_s: float) -> None:
     """Each run's tick lateness over its window, with the stall meter's freezes shaded."""
     import matplotlib
@@ -532,6 +555,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--worker", nargs=6, help=argparse.SUPPRESS)
     parser.add_argument("--meter", help=argparse.SUPPRESS)
     parser.add_argument(
+        "--idle-stalls",
+        type=float,
+        metavar="SECONDS",
+        help="run only the stall meter, once on each core in turn, with no server, and print the freezes",
+    )
+    parser.add_argument(
         "--no-pin",
         dest="pin",
         action="store_false",
@@ -541,6 +570,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.meter:
         _meter(args.meter)
         return 0
+    if args.idle_stalls:
+        return _idle_stalls(args.idle_stalls, Path(args.out))
     if args.worker:
         url, n, per, warm, secs, hz = args.worker
         print(json.dumps(asyncio.run(_worker(url, int(n), int(per), float(warm), float(secs), float(hz)))))
