@@ -16,6 +16,7 @@ from typing import Any
 
 from game_server import protocol
 from game_server.instance import ControllerFactory, Instance, InstanceConfig, JoinError, Member, Phase, Seat
+from game_server.seats import TickStats, add_stats
 
 __all__ = ["Lobby", "Placement"]
 
@@ -50,6 +51,10 @@ class Lobby:
         self.factories = factories
         self.seed = seed
         self.instances: dict[str, Instance] = {}
+        #: the tick statistics of the instances :meth:`prune` forgot, summed (``max_late_s``: the largest)
+        self.retired = TickStats()
+        #: instances forgotten by :meth:`prune`, by the phase they ended in (always ``closed``)
+        self.retired_count = 0
         self._counter = itertools.count(1)
 
     def new_instance(self, participant: str | None = None) -> Instance:
@@ -136,6 +141,8 @@ class Lobby:
         for iid, inst in list(self.instances.items()):
             if inst.phase == Phase.CLOSED and inst.closed_at is not None and now - inst.closed_at > keep_s:
                 del self.instances[iid]
+                self.retired = add_stats(self.retired, inst.stats)
+                self.retired_count += 1
 
     def close_all(self, reason: str) -> None:
         """Close every instance (writes every footer)."""

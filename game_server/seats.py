@@ -180,6 +180,18 @@ class TickStats:
     npc_waits: int = 0
 
 
+def add_stats(a: TickStats, b: TickStats) -> TickStats:
+    """The statistics of two tick tasks together: counts and busy time add, ``max_late_s`` is the larger."""
+    return TickStats(
+        ticks=a.ticks + b.ticks,
+        late=a.late + b.late,
+        skipped=a.skipped + b.skipped,
+        max_late_s=max(a.max_late_s, b.max_late_s),
+        busy_s=a.busy_s + b.busy_s,
+        npc_waits=a.npc_waits + b.npc_waits,
+    )
+
+
 def _json_safe(value: Any) -> Any:
     if hasattr(value, "to_dict") and not isinstance(value, type):
         return _json_safe(value.to_dict())

@@ -45,6 +45,7 @@ from websockets.protocol import State
 from game_server import protocol
 from game_server.instance import ControllerFactory, Instance, InstanceConfig, JoinError, Phase, Seat
 from game_server.lobby import Lobby
+from game_server.seats import add_stats
 
 __all__ = [
     "ConnState",
@@ -147,6 +148,21 @@ class ServerConfig:
     flood_limit: int = 40
     queue_limit: int = 256
     hello_timeout_s: float = 10.0
+
+
+#: What ``GET /metrics`` reports: (name, Prometheus type, help text).
+METRICS: Final = (
+    ("clients", "gauge", "Open websocket connections."),
+    ("connections_total", "counter", "Websocket connections accepted since the server started."),
+    ("instances", "gauge", "Instances by phase (closed ones include those already forgotten)."),
+    ("ticks_total", "counter", "Ticks run by every instance."),
+    ("ticks_late_total", "counter", "Ticks that started more than a quarter period after they were due."),
+    ("ticks_skipped_total", "counter", "Ticks skipped because the schedule was more than a period behind."),
+    ("tick_busy_seconds_total", "counter", "Event-loop time spent inside ticks."),
+    ("tick_max_late_seconds", "gauge", "The latest start of any tick, after it was due."),
+    ("npc_waits_total", "counter", "Ticks at which an NPC's decision was not ready (its avatar stayed)."),
+    ("states_dropped_total", "counter", "States not sent to a slow client (a newer one replaced them)."),
+)
 
 
 def text_frame(text: str) -> bytes:
@@ -328,12 +344,51 @@ class GameServer:
         self.clients: set[Client] = set()
         self.port: int = self.config.port
         self._stopping = False
+        self._dropped_by_gone = 0  # states skipped for clients that have since disconnected
+        self._connections_total = 0
 
-    @staticmethod
-    def _health(connection: ServerConnection, request: Request) -> Response | None:
+    def _http(self, connection: ServerConnection, request: Request) -> Response | None:
+        """Answer the plain HTTP paths (/healthz, /metrics); anything else goes on to the websocket handshake."""
         if request.path == "/healthz":
             return connection.respond(HTTPStatus.OK, "ok\n")
+        if request.path == "/metrics":
+            response = connection.respond(HTTPStatus.OK, self.metrics_text())
+            response.headers["Content-Type"] = "text/plain; version=0.0.4; charset=utf-8"
+            return response
         return None
+
+    def metrics(self) -> dict[str, Any]:
+        """Counters and gauges of the running server (what ``GET /metrics`` reports)."""
+        stats = self.lobby.retired
+        phases = dict.fromkeys((p.name.lower() for p in Phase), 0)
+        for inst in self.lobby.instances.values():
+            stats = add_stats(stats, inst.stats)
+            phases[inst.phase.name.lower()] += 1
+        phases["closed"] += self.lobby.retired_count
+        return {
+            "clients": len(self.clients),
+            "connections_total": self._connections_total,
+            "instances": phases,
+            "ticks_total": stats.ticks,
+            "ticks_late_total": stats.late,
+            "ticks_skipped_total": stats.skipped,
+            "tick_busy_seconds_total": stats.busy_s,
+            "tick_max_late_seconds": stats.max_late_s,
+            "npc_waits_total": stats.npc_waits,
+            "states_dropped_total": self._dropped_by_gone + sum(c.dropped_states for c in self.clients),
+        }
+
+    def metrics_text(self) -> str:
+        """:meth:`metrics` in the Prometheus text exposition format."""
+        m = self.metrics()
+        lines = []
+        for name, kind, text in METRICS:
+            lines += [f"# HELP comity_{name} {text}", f"# TYPE comity_{name} {kind}"]
+            if name == "instances":
+                lines += [f'comity_instances{{phase="{p}"}} {n}' for p, n in m["instances"].items()]
+            else:
+                lines.append(f"comity_{name} {m[name]:g}" if isinstance(m[name], float) else f"comity_{name} {m[name]}")
+        return "\n".join(lines) + "\n"
 
     async def start(self) -> None:
         """Start listening (``self.port`` is the bound port afterwards)."""
@@ -343,7 +398,7 @@ class GameServer:
             self.config.port,
             max_size=protocol.MAX_FRAME_BYTES,
             max_queue=16,
-            process_request=self._health,
+            process_request=self._http,
             compression=None,
             ping_interval=20,
             ping_timeout=20,
@@ -378,6 +433,7 @@ class GameServer:
     async def _handle(self, ws: ServerConnection) -> None:
         client = Client(ws, self.config)
         self.clients.add(client)
+        self._connections_total += 1
         hello_timer = asyncio.get_running_loop().call_later(
             self.config.hello_timeout_s,
             lambda: client.state == ConnState.OPEN and client.close_soon(1008, "no hello"),
@@ -409,6 +465,7 @@ class GameServer:
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(client.writer, 2.0)
             self.clients.discard(client)
+            self._dropped_by_gone += client.dropped_states
 
     def _gone(self, client: Client, *, for_good: bool) -> None:
         if client.instance is not None:

@@ -245,6 +245,63 @@ def test_healthz_answers_200(tmp_path: Path) -> None:
     run(main())
 
 
+async def _http_get(port: int, path: str) -> tuple[str, dict[str, str], str]:
+    reader, writer = await asyncio.open_connection("127.0.0.1", port)
+    writer.write(f"GET {path} HTTP/1.1\r\nHost: x\r\n\r\n".encode())
+    await writer.drain()
+    head = (await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), TIMEOUT)).decode()
+    status, *rest = head.strip().split("\r\n")
+    headers = {k.lower(): v.strip() for k, v in (h.split(":", 1) for h in rest)}
+    body = (await asyncio.wait_for(reader.readexactly(int(headers["content-length"])), TIMEOUT)).decode()
+    writer.close()
+    return status, headers, body
+
+
+def _samples(text: str) -> dict[str, float]:
+    return {k: float(v) for line in text.splitlines() if not line.startswith("#") for k, v in [line.rsplit(" ", 1)]}
+
+
+def test_metrics_report_clients_instances_and_ticks_in_prometheus_text(tmp_path: Path) -> None:
+    async def main() -> None:
+        async with running_server(tmp_path) as server:
+            _, _, before = await _http_get(server.port, "/metrics")
+            assert _samples(before)["comity_clients"] == 0
+            ws, _ = await join(server, "ann")
+            await recv_until(ws, lambda m: m["type"] == "state" and m["tick"] >= 3)
+            status, headers, body = await _http_get(server.port, "/metrics")
+            assert status.startswith("HTTP/1.1 200") and headers["content-type"].startswith("text/plain")
+            assert "# TYPE comity_ticks_total counter" in body
+            first = _samples(body)
+            assert first["comity_clients"] == 1 and first["comity_connections_total"] == 1
+            assert first['comity_instances{phase="running"}'] == 1 and first["comity_ticks_total"] >= 3
+            await recv_until(ws, lambda m: m["type"] == "state" and m["tick"] >= first["comity_ticks_total"] + 2)
+            later = _samples((await _http_get(server.port, "/metrics"))[2])
+            assert later["comity_ticks_total"] > first["comity_ticks_total"]
+            assert later["comity_ticks_late_total"] <= later["comity_ticks_total"]
+            await ws.close()
+
+    run(main())
+
+
+def test_metrics_keep_the_ticks_of_instances_the_lobby_has_forgotten(tmp_path: Path) -> None:
+    async def main() -> None:
+        async with running_server(tmp_path, max_ticks=10, grace_s=0.1) as server:
+            ws, welcome = await join(server, "ann")
+            await recv_until(ws, lambda m: m["type"] == "episode_end")
+            await ws.close()  # without answering: the instance closes once the grace period is over
+            inst = server.lobby.instances[welcome["instance"]]
+            while inst.phase != Phase.CLOSED:
+                await asyncio.sleep(0.05)
+            ticks = inst.stats.ticks
+            server.lobby.prune(keep_s=-1.0)
+            assert welcome["instance"] not in server.lobby.instances
+            m = _samples((await _http_get(server.port, "/metrics"))[2])
+            assert m["comity_ticks_total"] == ticks >= 10
+            assert m['comity_instances{phase="closed"}'] == 1 and m['comity_instances{phase="running"}'] == 0
+
+    run(main())
+
+
 class _SlowThinker:
     """An NPC controller whose decision takes longer than a tick (run in a worker thread)."""
 
