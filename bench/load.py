@@ -17,23 +17,26 @@ inside the tick (``--broadcast naive``), for comparison.
 
 The server writes each tick's wall-clock time and lateness into its session log;
 only the ticks inside the measurement window count (not the connection phase or
-the warm-up). Beside them runs a *stall meter* (``--meter``): a process at real-time
-priority (``SCHED_FIFO`` where allowed) that asks to wake every millisecond and
-records every wake-up more than 2 ms late. When it is late, nothing in the guest
-could run: the virtual machine itself was paused by its host (on these shared
-machines both vCPUs freeze together for 20-250 ms, about twice a second when the
-host is busy; the kernel's ``hrtimer: interrupt took ... ns`` lines are the same
-thing). A late tick is *explained by a stall* when its lateness minus the time the
-meter saw frozen between the tick's due time and its start is within the quarter
-period; the rest are the server's own late ticks (including those delayed by the
-backlog after a stall).
+the warm-up). Beside them runs a *stall meter* (``--meter``), pinned with the
+server to the first core (the clients get the others): a process at ``SCHED_FIFO``
+priority that asks to wake every millisecond and records every wake-up more than
+2 ms late. When it is late, nothing on that core could run: the virtual machine
+itself was paused by its host (on these shared machines both vCPUs freeze for
+20-250 ms, about twice a second, with or without load; see ``--idle-stalls``; the
+kernel's ``hrtimer: interrupt took ... ns`` lines are the same thing). A late tick
+is *explained by a stall* when its lateness minus the time the meter saw frozen
+between the tick's due time and its start is within the quarter period; the rest
+are the server's own late ticks (including those delayed by the backlog after a
+stall). Without the right to real-time priority the meter would wait behind the
+server itself, so the net column is then left empty.
 
-Columns: late ticks (share of the window's ticks that started more than a quarter
-period late), the same net of platform stalls, state latency p50/p99 (client receipt time minus the server's tick time
-stamped in ``state.time``; same machine, same clock), states received a second,
-server and client CPU (percent of one core over the window), the server's CPU
-time per state delivered in microseconds (the column least sensitive to other
-load on the machine), server resident memory (now and peak) in MB.
+Columns: ticks in the window, late ticks (their share that started more than a
+quarter period late), the same net of the machine's freezes, state latency p50/p99
+(client receipt time minus the server's tick time stamped in ``state.time``; same
+machine, same clock), states received a second (and expected), server CPU and
+that of its event-loop thread alone, and client CPU (percent of one core over the
+window), the server's CPU time per state delivered in microseconds, server
+resident memory (now and peak) in MB, and errors.
 """
 
 from __future__ import annotations
@@ -479,8 +482,9 @@ def _one(mode: str, n: int, args: argparse.Namespace) -> dict:
         late=late,
         ticks=len(ticks),
         late_pct=100 * late / max(1, len(ticks)),
-        net_late=late - explained,
-        net_late_pct=100 * (late - explained) / max(1, len(ticks)),
+        # a meter below real-time priority waits behind the server itself: its stalls cannot excuse a tick
+        net_late=late - explained if policy == "fifo" else None,
+        net_late_pct=100 * (late - explained) / max(1, len(ticks)) if policy == "fifo" else None,
         meter_policy=policy,
         **_stall_summary(stalls, w0, w1),
     )
@@ -510,6 +514,10 @@ def _idle_stalls(seconds: float, out: Path) -> int:
     return 0
 
 
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2f}"
+
+
 def _plot(rows: list[dict], path: Path, threshold_s: float) -> None:
     """Each run's tick lateness over its window, with the stall meter's freezes shaded."""
     import matplotlib
@@ -527,7 +535,7 @@ def _plot(rows: list[dict], path: Path, threshold_s: float) -> None:
         ax.axhline(1000 * threshold_s, color="k", lw=0.8, ls="--")
         ax.set_ylabel("late (ms)")
         ax.set_title(
-            f"{r['mode']}, {r['clients']} clients: {r['late_pct']:.2f} % late, {r['net_late_pct']:.2f} % net of "
+            f"{r['mode']}, {r['clients']} clients: {r['late_pct']:.2f} % late, {_pct(r['net_late_pct'])} % net of "
             f"freezes (red: machine frozen, {r['frozen_pct']:.1f} % of the window)",
             fontsize=9,
         )
@@ -606,13 +614,15 @@ def main(argv: list[str] | None = None) -> int:
     print(head)
     for r in rows:
         print(
-            f"{r['mode']:7} {r['clients']:7d} {r['ticks']:6d} {r['late_pct']:7.2f} {r['net_late_pct']:6.2f} "
+            f"{r['mode']:7} {r['clients']:7d} {r['ticks']:6d} {r['late_pct']:7.2f} {_pct(r['net_late_pct']):>6} "
             f"{r['p50_ms']:7.1f} {r['p99_ms']:7.1f} "
             f"{r['states_per_s']:9.0f} {r['expected_per_s']:6.0f} {r['server_cpu_pct']:8.0f} "
             f"{r['loop_cpu_pct']:6.0f} {r['server_us_per_state']:8.1f} "
             f"{r['client_cpu_pct']:8.0f} {r['server_rss_mb']:7.0f} {r['server_peak_mb']:7.0f} {r['errors']:6d}"
         )
     print(f"platform stalls in each window (the machine frozen; stall meter at {rows[0]['meter_policy']} priority):")
+    if rows[0]["meter_policy"] != "fifo":
+        print("  (below real-time priority the meter waits behind the server: no late tick counts as explained)")
     for r in rows:
         print(
             f"  {r['mode']:7} {r['clients']:5d} clients: {r['stalls']} stalls over 2 ms, {r['stalls_over_25ms']} over "
