@@ -46,11 +46,13 @@ import asyncio
 import base64
 import bisect
 import contextlib
+import dataclasses
 import json
 import os
 import re
 import resource
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -320,10 +322,26 @@ MODES: Final = ("shared", "naive")
 #: The stall meter asks to wake this often, and records a wake-up later than the slack.
 METER_PERIOD_S: Final = 0.001
 METER_SLACK_S: Final = 0.002
+#: Every this many wake-ups the meter times a fixed piece of work (about 50 µs): the core's speed.
+METER_PROBE_EVERY: Final = 10
+#: A probe this many times slower than the core's best (its 10th percentile) counts as slow.
+SLOW_RATIO: Final = 1.5
+
+
+def _probe_work() -> int:
+    x = 0
+    for i in range(1500):
+        x += i * i
+    return x
 
 
 def _meter(path: str) -> None:
-    """Run the stall meter until killed, appending ``start end`` (wall-clock) per stall to ``path``.
+    """Run the stall meter until killed, writing to ``path``.
+
+    Lines: ``# policy fifo|normal``; ``START END`` (wall-clock) for each wake-up more than
+    :data:`METER_SLACK_S` late, the machine frozen; ``p TIME SECONDS`` for each speed
+    probe, the time a fixed piece of work took (a core that runs but slower, because
+    the host shares it, shows there and not as a stall).
 
     It runs at ``SCHED_FIFO`` priority where the user may (root does), so no process in
     the guest delays it: a late wake-up means the whole virtual machine was not running.
@@ -335,30 +353,57 @@ def _meter(path: str) -> None:
         policy = "normal"
         with contextlib.suppress(OSError):
             os.nice(-20)
-    offset = time.time() - time.perf_counter()
+    clock = time.perf_counter
+    offset = time.time() - clock()
     with open(path, "w", buffering=1) as out:
         out.write(f"# policy {policy}\n")
-        due = time.perf_counter()
+        due = clock()
+        n = 0
         while True:
             due += METER_PERIOD_S
-            delay = due - time.perf_counter()
+            delay = due - clock()
             if delay > 0:
                 time.sleep(delay)
-            now = time.perf_counter()
+            now = clock()
             if now - due > METER_SLACK_S:
                 out.write(f"{due + offset:.6f} {now + offset:.6f}\n")
                 due = now
+            n += 1
+            if n % METER_PROBE_EVERY == 0:
+                t = clock()
+                _probe_work()
+                out.write(f"p {t + offset:.6f} {clock() - t:.7f}\n")
 
 
-def _read_stalls(path: str) -> tuple[str, list[tuple[float, float]]]:
-    policy, stalls = "?", []
+@dataclasses.dataclass
+class MeterRecord:
+    """What the stall meter wrote: its priority, the freezes and the speed probes."""
+
+    policy: str
+    stalls: list[tuple[float, float]]
+    probes: list[tuple[float, float]]
+
+
+def _read_meter(path: str) -> MeterRecord:
+    rec = MeterRecord("?", [], [])
     for line in Path(path).read_text().splitlines():
+        parts = line.split()
         if line.startswith("# policy"):
-            policy = line.split()[-1]
-        elif line.strip():
-            a, b = line.split()
-            stalls.append((float(a), float(b)))
-    return policy, stalls
+            rec.policy = parts[-1]
+        elif len(parts) == 3 and parts[0] == "p":
+            rec.probes.append((float(parts[1]), float(parts[2])))
+        elif len(parts) == 2:
+            rec.stalls.append((float(parts[0]), float(parts[1])))
+    return rec
+
+
+def _slow_summary(probes: list[tuple[float, float]], t0: float, t1: float) -> dict:
+    """The speed probes in ``[t0, t1]``: the core's best time, and the share of probes much slower."""
+    ds = sorted(d for t, d in probes if t0 <= t <= t1)
+    if not ds:
+        return {"probe_us": float("nan"), "slow_pct": float("nan")}
+    best = ds[len(ds) // 10]
+    return {"probe_us": 1e6 * best, "slow_pct": 100 * sum(1 for d in ds if d > SLOW_RATIO * best) / len(ds)}
 
 
 def frozen_between(stalls: list[tuple[float, float]], a: float, b: float) -> float:
@@ -474,7 +519,8 @@ def _one(mode: str, n: int, args: argparse.Namespace) -> dict:
         except subprocess.TimeoutExpired:
             server.kill()
     ticks = _window_ticks(log_dir, w0, w1)
-    policy, stalls = _read_stalls(stall_path)
+    rec = _read_meter(stall_path)
+    policy, stalls = rec.policy, rec.stalls
     late, explained = classify_ticks(ticks, stalls, 0.25 / args.hz)
     result.update(
         mode=mode,
@@ -487,8 +533,9 @@ def _one(mode: str, n: int, args: argparse.Namespace) -> dict:
         net_late_pct=100 * (late - explained) / max(1, len(ticks)) if policy == "fifo" else None,
         meter_policy=policy,
         **_stall_summary(stalls, w0, w1),
+        **_slow_summary(rec.probes, w0, w1),
     )
-    result["_trace"] = (w0, w1, ticks, stalls)  # for the plot; not printed
+    result["_trace"] = (w0, w1, ticks, stalls, rec.probes)  # for the plot; not printed
     return result
 
 
@@ -505,11 +552,12 @@ def _idle_stalls(seconds: float, out: Path) -> int:
         t1 = time.time()
         meter.kill()
         meter.wait()
-        policy, stalls = _read_stalls(path)
-        r = _stall_summary(stalls, t0, t1)
+        rec = _read_meter(path)
+        r = {**_stall_summary(rec.stalls, t0, t1), **_slow_summary(rec.probes, t0, t1)}
         print(
-            f"  core {cpu} ({policy} priority): {r['stalls']} stalls over 2 ms, {r['stalls_over_25ms']} over 25 ms, "
-            f"longest {r['longest_stall_ms']:.0f} ms, {r['frozen_pct']:.1f} % of the time frozen"
+            f"  core {cpu} ({rec.policy} priority): {r['stalls']} stalls over 2 ms, {r['stalls_over_25ms']} over "
+            f"25 ms, longest {r['longest_stall_ms']:.0f} ms, {r['frozen_pct']:.1f} % of the time frozen; "
+            f"{r['slow_pct']:.1f} % of speed probes over {SLOW_RATIO:g}x the best ({r['probe_us']:.0f} µs)"
         )
     return 0
 
@@ -527,10 +575,19 @@ def _plot(rows: list[dict], path: Path, threshold_s: float) -> None:
 
     fig, axes = plt.subplots(len(rows), 1, figsize=(12, 2.2 * len(rows)), squeeze=False, sharex=True)
     for ax, r in zip(axes[:, 0], rows, strict=True):
-        w0, w1, ticks, stalls = r["_trace"]
+        w0, w1, ticks, stalls, probes = r["_trace"]
         for a, b in stalls:
             if b > w0 and a < w1:
                 ax.axvspan(a - w0, b - w0, color="tab:red", alpha=0.25, lw=0)
+        inside = [(t, d) for t, d in probes if w0 <= t <= w1]
+        if inside:
+            best = sorted(d for _, d in inside)[len(inside) // 10]
+            ratio = [d / best for _, d in inside]
+            smooth = [statistics.median(ratio[max(0, i - 5) : i + 5]) for i in range(len(ratio))]
+            speed = ax.twinx()
+            speed.plot([t - w0 for t, _ in inside], smooth, lw=0.7, color="tab:gray", alpha=0.8)
+            speed.set_ylabel("core slowness\n(probe / best, 100 ms median)", color="tab:gray", fontsize=7)
+            speed.set_ylim(0, max(4.0, SLOW_RATIO * 2))
         ax.plot([t - w0 for t, _ in ticks], [1000 * x for _, x in ticks], ".", ms=1.5, color="tab:blue")
         ax.axhline(1000 * threshold_s, color="k", lw=0.8, ls="--")
         ax.set_ylabel("late (ms)")
@@ -626,7 +683,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         print(
             f"  {r['mode']:7} {r['clients']:5d} clients: {r['stalls']} stalls over 2 ms, {r['stalls_over_25ms']} over "
-            f"25 ms, longest {r['longest_stall_ms']:.0f} ms, {r['frozen_pct']:.1f} % of the window frozen"
+            f"25 ms, longest {r['longest_stall_ms']:.0f} ms, {r['frozen_pct']:.1f} % of the window frozen; "
+            f"{r['slow_pct']:.1f} % of speed probes over {SLOW_RATIO:g}x the best"
         )
     return 0
 
