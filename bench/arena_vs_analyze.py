@@ -16,18 +16,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from npc_agent.arena_stats import ANALYSIS_MEASURES
+
 COMITY = [sys.executable, "-m", "comity.cli"]
-SAME = {
-    "npc_success": "success",
-    "people_success": "person_success",
-    "joint_success": "joint_success",
-    "deadlock": "deadlock",
-    "reward": "team_reward",
-    "episode_s": "seconds",
-    "npc_goal_s": "time_to_goal_s",
-    "ticks_blocking": "npc_ticks_blocking",
-    "ticks_blocked": "npc_ticks_blocked",
-}
 
 
 def main() -> int:
@@ -53,7 +44,7 @@ def main() -> int:
     worst = 0.0
     print(f"{'controller':<16} {'metric':<15} {'arena mean [95% CI]':<28} max |diff|")
     for kind, row in arena["summary"]["controllers"].items():
-        for theirs, mine in SAME.items():
+        for theirs, mine in ANALYSIS_MEASURES.items():
             t = row[theirs]
             m = ana["objective"].get(kind, {}).get(mine)
             if t["n"] == 0 or t["mean"] is None:

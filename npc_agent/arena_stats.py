@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-__all__ = ["BINARY", "METRICS", "format_table", "mean_ci", "paired_tests", "summarize", "wilson"]
+__all__ = ["ANALYSIS_MEASURES", "BINARY", "METRICS", "format_table", "mean_ci", "paired_tests", "summarize", "wilson"]
 
 #: Metrics summarised per controller (record field names).
 METRICS = (
@@ -40,6 +40,18 @@ METRICS = (
 )
 #: The 0/1 metrics (Wilson intervals).
 BINARY = frozenset({"npc_success", "people_success", "joint_success", "deadlock"})
+#: Each arena metric and the ``comity analyze`` measure that reports the same thing from the session logs.
+ANALYSIS_MEASURES = {
+    "npc_success": "success",
+    "people_success": "person_success",
+    "joint_success": "joint_success",
+    "deadlock": "deadlock",
+    "reward": "team_reward",
+    "episode_s": "seconds",
+    "npc_goal_s": "time_to_goal_s",
+    "ticks_blocking": "npc_ticks_blocking",
+    "ticks_blocked": "npc_ticks_blocked",
+}
 
 
 def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:

@@ -88,6 +88,7 @@ __all__ = [
     "controller_factory",
     "make_controller",
     "prepare",
+    "solve_cached",
 ]
 
 #: Controller kinds (``comity arena --npc``, ``comity serve --npc``).
@@ -182,20 +183,41 @@ def _compile(scenario: Any, time_model: str, intent: str, options: PlanOptions, 
     return c
 
 
-def _solve(
-    compiled: Compiled, scenario: Any, what: str, options: PlanOptions, cache: PolicyCache, quiet: bool
+def solve_cached(
+    compiled: Compiled,
+    scenario: Any,
+    *,
+    solver: str,
+    time_limit: float,
+    precision: float,
+    dt: float | None,
+    max_phases: int | None,
+    cache: PolicyCache,
+    progress: Any = None,
 ) -> tuple[AlphaVectorPolicy, dict[str, Any]]:
+    """Solve a compiled model of ``scenario`` through the on-disk policy cache.
+
+    The key is the scenario's content hash plus the compile and solve options, so
+    ``comity verify``, ``comity serve`` and the arena share one solve.
+
+    Returns:
+        The policy (with the model's action names) and a report (solver, bounds,
+        seconds, iterations, vectors, the cache key, whether it was ``cached``).
+
+    Raises:
+        planner.errors.ModelError: if the solver gives no alpha-vector policy.
+    """
     from planner.solvers import get_solver
 
     r = compiled.report
     opts = {
         "time_model": r["time_model"],
         "intent": r["intent"],
-        "dt": options.dt,
-        "max_phases": options.max_phases,
-        "solver": options.solver,
-        "time_limit": options.time_limit,
-        "precision": options.precision,
+        "dt": dt,
+        "max_phases": max_phases,
+        "solver": solver,
+        "time_limit": time_limit,
+        "precision": precision,
     }
     key = cache_key("policy", scenario.content_hash, opts)
     hit = cache.load_policy(key)
@@ -203,13 +225,10 @@ def _solve(
         pol, rep = hit
         if pol.n_states == compiled.pomdp.n_states:
             return pol, {**rep, "cached": True}
-    progress = None if quiet else _progress_printer(f"solving {scenario.name} ({what}, {r['states']} states)")
-    res = get_solver(options.solver).solve(compiled.pomdp, options.time_limit, options.precision, progress)
-    if not quiet:
-        print(file=sys.stderr)
+    res = get_solver(solver).solve(compiled.pomdp, time_limit, precision, progress)
     pol = res.policy
     if not isinstance(pol, AlphaVectorPolicy):
-        raise ModelError(f"solver {options.solver!r} did not give an alpha-vector policy")
+        raise ModelError(f"solver {solver!r} did not give an alpha-vector policy")
     if not pol.action_names:
         pol = AlphaVectorPolicy(pol.alphas, pol.alpha_actions, tuple(compiled.pomdp.actions))
     rep = {
@@ -224,6 +243,35 @@ def _solve(
     }
     cache.store_policy(key, pol, rep)
     return pol, {**rep, "cached": False}
+
+
+def _solve(
+    compiled: Compiled, scenario: Any, what: str, options: PlanOptions, cache: PolicyCache, quiet: bool
+) -> tuple[AlphaVectorPolicy, dict[str, Any]]:
+    shown = False
+    label = f"solving {scenario.name} ({what}, {compiled.report['states']} states)"
+    printer = None if quiet else _progress_printer(label)
+
+    def progress(msg: str) -> None:
+        nonlocal shown
+        shown = True
+        printer(msg)  # type: ignore[misc]
+
+    try:
+        return solve_cached(
+            compiled,
+            scenario,
+            solver=options.solver,
+            time_limit=options.time_limit,
+            precision=options.precision,
+            dt=options.dt,
+            max_phases=options.max_phases,
+            cache=cache,
+            progress=None if printer is None else progress,
+        )
+    finally:
+        if shown:  # end the progress line
+            print(file=sys.stderr)
 
 
 def _hidden_index(compiled: Compiled) -> dict[str, tuple[np.ndarray, ...]]:

@@ -140,41 +140,23 @@ class _Progress:
 
 def _solve(scenario: Any, compiled: Any, args: argparse.Namespace, progress: _Progress) -> tuple[Any, dict[str, Any]]:
     """Solve the NPC's model, through the NPC controllers' on-disk cache."""
-    from npc_agent.cache import PolicyCache, cache_key
-    from planner.errors import ModelError
-    from planner.policy import AlphaVectorPolicy
-    from planner.solvers import get_solver
+    from npc_agent.cache import PolicyCache
+    from npc_agent.controller import solve_cached
 
-    cache = PolicyCache(enabled=not args.no_cache)
-    opts = {
-        "time_model": args.time_model,
-        "intent": args.intent,
-        "dt": None,
-        "max_phases": args.max_phases,
-        "solver": args.solver,
-        "time_limit": args.time_limit,
-        "precision": args.precision,
-    }
-    key = cache_key("policy", scenario.content_hash, opts)
-    hit = cache.load_policy(key)
-    if hit is not None and hit[0].n_states == compiled.pomdp.n_states:
-        return hit[0], {**hit[1], "cached": True}
-    res = get_solver(args.solver).solve(compiled.pomdp, args.time_limit, args.precision, progress)
-    progress.end()
-    pol = res.policy
-    if not isinstance(pol, AlphaVectorPolicy):
-        raise ModelError(f"solver {args.solver!r} did not give an alpha-vector policy")
-    if not pol.action_names:
-        pol = AlphaVectorPolicy(pol.alphas, pol.alpha_actions, tuple(compiled.pomdp.actions))
-    rep = {
-        "solver": res.solver,
-        "value_lower": res.value_lower,
-        "value_upper": res.value_upper,
-        "seconds": res.seconds,
-        "vectors": len(pol),
-    }
-    cache.store_policy(key, pol, rep)
-    return pol, {**rep, "cached": False}
+    try:
+        return solve_cached(
+            compiled,
+            scenario,
+            solver=args.solver,
+            time_limit=args.time_limit,
+            precision=args.precision,
+            dt=None,
+            max_phases=args.max_phases,
+            cache=PolicyCache(enabled=not args.no_cache),
+            progress=progress,
+        )
+    finally:
+        progress.end()
 
 
 def _text(rep: dict[str, Any]) -> str:

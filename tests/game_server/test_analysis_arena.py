@@ -8,19 +8,7 @@ import pytest
 
 from game_server.analysis.report import analyze
 from game_server.replay import verify_log
-
-#: arena summary metric -> analysis measure.
-SAME = {
-    "npc_success": "success",
-    "people_success": "person_success",
-    "joint_success": "joint_success",
-    "deadlock": "deadlock",
-    "reward": "team_reward",
-    "episode_s": "seconds",
-    "npc_goal_s": "time_to_goal_s",
-    "ticks_blocking": "npc_ticks_blocking",
-    "ticks_blocked": "npc_ticks_blocked",
-}
+from npc_agent.arena_stats import ANALYSIS_MEASURES
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +35,7 @@ def test_analyze_reproduces_the_arena_means_and_intervals(arena_run: tuple[dict,
     report = analyze(logs)
     assert report.design == "paired by seed"
     for kind, row in summary["controllers"].items():
-        for theirs, mine in SAME.items():
+        for theirs, mine in ANALYSIS_MEASURES.items():
             want = row[theirs]
             got = report.objective[kind].get(mine)
             if want["n"] == 0:
