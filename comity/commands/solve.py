@@ -11,7 +11,9 @@ import argparse
 import inspect
 import json
 import math
+import os
 import sys
+import time
 
 __all__ = ["HELP", "add_arguments", "run"]
 
@@ -51,6 +53,26 @@ def _num(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+def _process_seconds() -> float:
+    """Wall-clock seconds since this process started (0.0 where the system does not say).
+
+    Linux gives the start in clock ticks since boot (``/proc/self/stat``, field 22),
+    on the clock ``CLOCK_BOOTTIME`` counts.
+    """
+    try:
+        with open("/proc/self/stat", encoding="ascii") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        start = int(fields[19]) / os.sysconf("SC_CLK_TCK")
+        return max(0.0, time.clock_gettime(time.CLOCK_BOOTTIME) - start)
+    except (OSError, ValueError, IndexError, AttributeError):
+        return 0.0
+
+
+#: Share of ``--time-limit`` kept back for what follows the solve (pruning, the policy
+#: file, the summary).
+_RESERVE = 0.03
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``comity solve``. Returns 0, or 2 on bad input (with a message on stderr)."""
     from planner.errors import PlannerError
@@ -82,8 +104,10 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(msg, file=sys.stderr, flush=True)
 
+    # --time-limit counts from the process start: start-up and parsing come out of it.
+    budget = max(0.01 * args.time_limit, args.time_limit * (1.0 - _RESERVE) - _process_seconds())
     try:
-        result = solver.solve(model, time_limit=args.time_limit, precision=args.precision, progress=progress)
+        result = solver.solve(model, time_limit=budget, precision=args.precision, progress=progress)
     except PlannerError as e:
         return _error(f"{args.model}: {e}")
     if args.policy_out:

@@ -13,6 +13,8 @@ entries) and builds vectors only for each belief's best action.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -49,11 +51,13 @@ class AlphaSet:
         self.K = K
 
     @classmethod
-    def blind(cls, pomdp: POMDP) -> AlphaSet:
+    def blind(cls, pomdp: POMDP, deadline: float = math.inf) -> AlphaSet:
         """The blind policies' vectors (:func:`~planner.solvers.mdp.blind_lower_bound`), one per action.
 
         Args:
             pomdp: the model; must be discounted.
+            deadline: a ``time.perf_counter()`` value at which to stop improving them
+                (they are lower bounds whenever they stop).
 
         Returns:
             A set whose vector ``a`` is "always take action ``a``", labelled with action ``a``.
@@ -61,7 +65,7 @@ class AlphaSet:
         Raises:
             planner.errors.ModelError: if the model is undiscounted.
         """
-        alphas = blind_lower_bound(pomdp)
+        alphas = blind_lower_bound(pomdp, deadline=deadline)
         return cls(alphas, np.arange(alphas.shape[0]))
 
     def __len__(self) -> int:

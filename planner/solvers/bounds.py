@@ -12,6 +12,9 @@
 
 from __future__ import annotations
 
+import math
+import time
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -26,42 +29,60 @@ _DENSE_MAX_WORK = 6_000_000
 _CHUNK = 2_000_000
 
 
-def fib_q(prep: Prepared, epsilon: float = 1e-6, max_iter: int = 10_000) -> np.ndarray:
+def fib_q(prep: Prepared, epsilon: float = 1e-6, max_iter: int = 10_000, deadline: float = math.inf) -> np.ndarray:
     """The fast informed bound's vectors, by iteration from ``max R / (1 - discount)``.
 
     Every iterate is an upper bound (the operator is monotone and the start is above
-    its fixed point), so stopping early is safe.
+    its fixed point), so stopping early, at ``deadline``, is safe. When every row of
+    ``T`` sums to 1 the operator shifts constants by ``discount``, so MacQueen's bounds
+    hold: the fixed point lies between ``H Q + discount / (1 - discount) * min(H Q - Q)``
+    and the same with ``max``; the result is the upper one (tighter than ``H Q``) and
+    the loop stops once the two are within ``epsilon``.
 
     Args:
         prep: the prepared model (discounted).
-        epsilon: stop once no entry changes more than this.
+        epsilon: stop once the bounds on the fixed point are this close (or, for a model
+            whose rows do not sum to 1, once no entry changes more than this).
         max_iter: the most iterations.
+        deadline: a ``time.perf_counter()`` value after which to stop.
 
     Returns:
         ``(A, S)``; row ``a`` is ``Q_a``.
     """
     S, A, g = prep.S, prep.A, prep.discount
-    # Per action, the non-zero rows (o, s) of M[a][o] stacked: a row's maximum over the
-    # next action's vector is summed into its state s (zero rows contribute nothing).
-    Mv, row_state = [], []
+    # The non-zero rows (a, o, s) of every M[a][o], stacked: a row's maximum over the
+    # next action's vector is summed into its (a, s) entry (zero rows contribute nothing).
+    Mv, keys_l = [], []
     for a in range(A):
         c = prep.Mh[a].tocoo()
         o = c.col // S
         keys, inv = np.unique(o * S + c.row, return_inverse=True)
         Mv.append(sp.csr_array((c.data, (inv, c.col - o * S)), shape=(keys.size, S)))
-        row_state.append(keys % S)
-    Q = np.full((A, S), prep.R.max() / (1.0 - g))
-    for _ in range(max_iter):
-        QT = np.ascontiguousarray(Q.T)
-        new = np.empty_like(Q)
-        for a in range(A):
-            best = (Mv[a] @ QT).max(axis=1)
-            new[a] = prep.R[a] + g * np.bincount(row_state[a], weights=best, minlength=S)
-        delta = float(np.max(np.abs(new - Q)))
+        keys_l.append(a * S + keys % S)
+    Mstack = sp.csr_array(sp.vstack(Mv, format="csr"))
+    row_key = np.concatenate(keys_l)
+    rowsum = np.bincount(row_key, weights=np.asarray(Mstack.sum(axis=1)).ravel(), minlength=A * S)
+    stochastic = bool(np.all(np.abs(rowsum - 1.0) < 1e-9))
+    R = np.ascontiguousarray(prep.R, dtype=np.float64).ravel()
+    Q = np.full(A * S, prep.R.max() / (1.0 - g))
+    shift = 0.0
+    for it in range(max_iter):
+        Qa = Q.reshape(A, S)
+        best = Mstack @ Qa[0]
+        for b in range(1, A):
+            np.maximum(best, Mstack @ Qa[b], out=best)
+        new = R + g * np.bincount(row_key, weights=best, minlength=A * S)
+        change = new - Q
         Q = new
-        if delta < epsilon:
+        hi, lo = float(change.max()), float(change.min())
+        if stochastic:
+            shift = g / (1.0 - g) * min(hi, 0.0)
+            done = g / (1.0 - g) * (hi - lo) < epsilon
+        else:
+            done = max(abs(hi), abs(lo)) < epsilon
+        if done or (it % 4 == 3 and time.perf_counter() > deadline):
             break
-    return Q
+    return (Q + shift).reshape(A, S)
 
 
 class Sawtooth:

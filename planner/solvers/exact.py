@@ -22,7 +22,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.optimize import linprog
 
 from planner.errors import ModelError
 from planner.interfaces import Progress, SolveResult
@@ -55,6 +54,8 @@ def _lp_advantage(v: np.ndarray, others: np.ndarray) -> tuple[float, np.ndarray 
     A_eq = np.zeros((1, S + 1))
     A_eq[0, :S] = 1.0
     bounds = [(0.0, None)] * S + [(None, None)]
+    from scipy.optimize import linprog  # imported here: it costs 0.3 s at start-up
+
     res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=[1.0], bounds=bounds, method="highs")
     if res.status != 0:
         return -np.inf, None

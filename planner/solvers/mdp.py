@@ -10,6 +10,7 @@ undiscounted (``discount=1``) on models whose absorbing states make it converge.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -83,19 +84,28 @@ def value_iteration(
     return Q.max(axis=0), Q
 
 
-def blind_lower_bound(pomdp: POMDP, iterations: int = 10_000, tol: float = 1e-9) -> np.ndarray:
+def blind_lower_bound(
+    pomdp: POMDP, iterations: int = 10_000, tol: float = 1e-9, deadline: float = math.inf
+) -> np.ndarray:
     """Alpha vectors of the blind policies "always take action a" (Hauskrecht 1997).
 
     Each ``alpha_a`` solves ``alpha_a = R[a] + discount * T[a] @ alpha_a``; every one is
     a lower bound of the optimal value, so ``max_a alpha_a . b`` is too.
 
-    For a discounted model, the vectors are computed by iteration from the worst
-    constant value ``min R / (1 - discount)``, which keeps each iterate a lower bound.
+    The vectors are computed by iteration from the worst constant value
+    ``min R / (1 - discount)``, which keeps each iterate a lower bound (so stopping
+    early, at ``deadline``, is safe), with one sparse product of the block-diagonal
+    ``diag(T[0], ..., T[A-1])`` per sweep. When every row of ``T`` sums to 1, the last
+    sweep is raised by MacQueen's bound ``discount / (1 - discount) * min(change)``
+    per action, still a lower bound and much closer to the fixed point after a few
+    sweeps.
 
     Args:
         pomdp: the model; must be discounted.
         iterations: the most iterations of policy evaluation.
-        tol: stop once no entry changes more than this.
+        tol: stop once MacQueen's bounds are this close (without them: once no entry
+            changes more than this).
+        deadline: a ``time.perf_counter()`` value after which to stop iterating.
 
     Returns:
         ``(A, S)`` alpha vectors, row ``a`` for action ``a``.
@@ -107,19 +117,27 @@ def blind_lower_bound(pomdp: POMDP, iterations: int = 10_000, tol: float = 1e-9)
     if g >= 1.0:
         raise ModelError("blind-policy lower bounds need a discount below 1")
     S, A = pomdp.n_states, pomdp.n_actions
-    Tall = _stack_T(pomdp)
-    R = pomdp.R
-    alpha = np.full((A, S), R.min() / (1.0 - g))
-    for _ in range(iterations):
-        nxt = Tall @ alpha.T  # (A*S, A): entry [(a, s), a'] = T[a][s] . alpha[a']
-        diag = nxt.reshape(A, S, A)[np.arange(A), :, np.arange(A)]
-        new = R + g * diag
-        done = float(np.max(np.abs(new - alpha))) < tol
+    Tb = sp.csr_array(sp.block_diag(pomdp.T, format="csr"))
+    R = np.ascontiguousarray(pomdp.R, dtype=np.float64).ravel()
+    alpha = np.full(A * S, R.min() / (1.0 - g))
+    stochastic = bool(np.all(np.abs(Tb.sum(axis=1) - 1.0) < 1e-9))
+    change = None
+    for it in range(iterations):
+        new = R + g * (Tb @ alpha)
+        change = new - alpha
         alpha = new
-        if done:
+        if stochastic:
+            per = change.reshape(A, S)
+            done = float(np.max(per.max(axis=1) - per.min(axis=1))) * g / (1.0 - g) < tol
+        else:
+            done = float(np.max(np.abs(change))) < tol
+        if done or (it % 4 == 3 and time.perf_counter() > deadline):
             break
-    # A few extra sweeps could overshoot only by rounding; the iterate from below is a bound.
-    return alpha
+    out = alpha.reshape(A, S).copy()
+    if stochastic and change is not None:
+        low = change.reshape(A, S).min(axis=1)
+        out += (g / (1.0 - g) * np.maximum(low, 0.0))[:, None]
+    return out
 
 
 def _upper_init(pomdp: POMDP) -> np.ndarray:

@@ -98,6 +98,9 @@ class SARSOPSolver:
         seed: seed of the random generator (sampling and stage order).
         corner_states: on models with at most this many states, the upper bound is also
             backed up at every corner (deterministic belief) after each round of stages.
+        startup_share: the blind lower bound and the fast informed bound stop improving
+            once these fractions of ``time_limit`` have passed (each is a valid bound
+            whenever it stops).
     """
 
     name = "sarsop"
@@ -112,7 +115,9 @@ class SARSOPSolver:
         n_sample: int = 2000,
         seed: int = 0,
         corner_states: int = 100,
+        startup_share: tuple[float, float] = (0.05, 0.15),
     ) -> None:
+        self.startup_share = (float(startup_share[0]), float(startup_share[1]))
         self.corner_states = corner_states
         self.max_iterations = max_iterations
         self.stage_share = stage_share
@@ -167,8 +172,9 @@ class SARSOPSolver:
         t0 = time.perf_counter()
         prep = prepare(pomdp)
         A, Z, g = prep.A, prep.Z, prep.discount
-        lower = AlphaSet.blind(pomdp)
-        upper = Sawtooth(fib_q(prep).max(axis=0))
+        # Start-up bounds get a share of the time: both are valid whenever they stop.
+        lower = AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit)
+        upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0))
         b0 = prep.initial
         history: list[tuple[float, float, float | None]] = []
         history.append((time.perf_counter() - t0, lower.value(b0), upper.value(b0)))
