@@ -46,7 +46,17 @@ import numpy as np  # noqa: E402
 __all__ = ["main"]
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
+sys.path.insert(0, str(ROOT / "bench"))
+from solvers_ref import (  # noqa: E402
+    bench_model,
+    bound_check,
+    find_pomdpsol,
+    read_sarsop_policy,
+    run_pomdpsol,
+    simulated_value,
+    time_to,
+)
+
 MODELS = [
     ("Tiger", "benchmarks/Tiger.pomdp"),
     ("tiger-2", "models/teleporting-tiger-2.pomdp"),
@@ -58,8 +68,14 @@ MODELS = [
     ("Hallway", "benchmarks/Hallway.pomdp"),
     ("Hallway2", "benchmarks/Hallway2.pomdp"),
     ("Tag", "benchmarks/TagAvoid.pomdp"),
+    ("RS(4,4)", "rocksample:4:4"),
+    ("RS(5,5)", "rocksample:5:5"),
+    ("RS(7,8)", "rocksample:7:8"),
+    ("queue-3", "scenario:queue:people=3"),
 ]
-QUICK_MODELS = ("Tiger", "tiger-6", "elev-40", "Hallway2", "Tag")
+#: Time-to-target goals (issue 15): the first time each solver's lower bound reaches them.
+TARGETS = {"Tag": (-6.5, -6.3), "Hallway2": (0.30, 0.35), "RS(5,5)": (20.0,)}
+QUICK_MODELS = ("Tiger", "tiger-6", "elev-40", "Hallway2", "Tag", "RS(4,4)")
 OURS = ("vi", "qmdp", "fib", "pbvi", "perseus", "sarsop", "ip")
 PEERS = ("toolkit-pbvi", "toolkit-perseus", "toolkit-hsvi", "pomdp-py-pomcp")
 #: pomdp-toolkit needs a dense S x A x S x O reward table: skip models where it is huge.
@@ -88,24 +104,51 @@ def _at(history: list[tuple[float, float, float | None]], t: float) -> tuple[flo
     return best
 
 
-def run_ours(path: Path, name: str, budgets: tuple[float, ...]) -> list[str]:
+def run_ours(path: Path, name: str, budgets: tuple[float, ...]):
+    """Run one Comity solver once for the largest budget.
+
+    Returns:
+        ``(cells, history, result, model)``; ``result`` is ``None`` where the solver
+        does not apply.
+    """
     from planner.errors import PlannerError
     from planner.pomdp_file import read_pomdp
     from planner.solvers import get_solver
 
     m = read_pomdp(path)
     if name == "ip" and m.n_states > IP_MAX_STATES:
-        return ["n/a"] * len(budgets)
+        return ["n/a"] * len(budgets), [], None, m
     t0 = time.perf_counter()
     try:
         r = get_solver(name).solve(m, time_limit=max(budgets), precision=1e-3)
     except PlannerError:
-        return ["n/a"] * len(budgets)
+        return ["n/a"] * len(budgets), [], None, m
     wall = time.perf_counter() - t0
     # The history's clock starts after loading; add the startup the solver does not see.
     hist = [(h[0], h[1], h[2]) for h in r.history] or [(wall, r.value_lower, r.value_upper)]
     hist[-1] = (min(hist[-1][0], wall), r.value_lower, r.value_upper)
-    return [_fmt(*_at(hist, b)) for b in budgets]
+    return [_fmt(*_at(hist, b)) for b in budgets], hist, r, m
+
+
+def run_cpp(exe: Path, path: Path, mname: str, budgets: tuple[float, ...]):
+    """Run the C++ SARSOP once for the largest budget; ``(cells, history, policy or None, note)``."""
+    from planner.policy import AlphaVectorPolicy
+
+    out = ROOT / "out" / "bench_sarsop" / f"{mname.replace('(', '').replace(')', '').replace(',', '_')}.policy"
+    hist, note = run_pomdpsol(exe, path, max(budgets), out)
+    if not hist:
+        return [note] * len(budgets), [], None, note
+    policy = None
+    try:
+        alphas, acts = read_sarsop_policy(out)
+        policy = AlphaVectorPolicy(alphas, acts)
+    except (OSError, ValueError) as e:
+        note = f"policy unreadable: {e}"
+    cells = [_fmt(*_at(hist, b)) for b in budgets]
+    if note == "converged":
+        t = hist[-1][0]
+        cells = [c if b < t else f"{_fmt(*hist[-1][1:])} (conv)" for c, b in zip(cells, budgets, strict=True)]
+    return cells, hist, policy, note
 
 
 # ---------------------------------------------------------------------------- peers
@@ -259,14 +302,27 @@ def run_peer_budgets(peer: str, path: Path, budgets: tuple[float, ...]) -> list[
     return cells
 
 
+def _load() -> str:
+    one, five, _ = os.getloadavg()
+    return f"load {one:.2f} (1 min) {five:.2f} (5 min) on {os.cpu_count()} cores"
+
+
+def _check_row(mname: str, sname: str, lower: float, policy, model, episodes: int) -> str:
+    mean, margin = simulated_value(policy, model, episodes=episodes)
+    verdict = bound_check(lower, mean, margin)
+    return f"{mname:<10} {sname:<16} {lower:>14.5g} {mean:>14.5g} {margin:>10.3g}  {verdict}"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Print the benchmark table. Returns 0."""
+    """Print the benchmark tables. Returns 0."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="1 and 10 s only, on a subset of the models")
     p.add_argument("--no-peers", action="store_true", help="skip the Python peers")
     p.add_argument("--solvers", nargs="*", help="only these Comity solvers")
     p.add_argument("--models", nargs="*", help="only these models (names as in the table)")
     p.add_argument("--wall", action="store_true", help="wall-clock time limits instead of CPU time")
+    p.add_argument("--sarsop", metavar="PATH", help="the C++ SARSOP's pomdpsol (default: pomdpsol on PATH)")
+    p.add_argument("--episodes", type=int, default=400, help="simulated episodes per bound check (0: none)")
     p.add_argument("--peer-worker", nargs=3, metavar=("PEER", "MODEL", "BUDGET"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if not args.wall:
@@ -278,26 +334,76 @@ def main(argv: list[str] | None = None) -> int:
     global _WALL
     _WALL = args.wall
     budgets = (1.0, 10.0) if args.quick else (1.0, 10.0, 60.0)
-    models = [(n, SHARED / r) for n, r in MODELS if (not args.quick or n in QUICK_MODELS)]
+    models = [(n, r) for n, r in MODELS if (not args.quick or n in QUICK_MODELS)]
     if args.models:
-        models = [(n, pth) for n, pth in models if n in args.models]
+        unknown = set(args.models) - {n for n, _ in MODELS}
+        if unknown:
+            p.error(f"unknown models {sorted(unknown)} (known: {', '.join(n for n, _ in MODELS)})")
+        models = [(n, r) for n, r in models if n in args.models]
     peers = () if args.no_peers else PEERS
+    exe = find_pomdpsol(args.sarsop)
     head = f"{'model':<10} {'solver':<16}" + "".join(f"{f'after {b:g} s':>22}" for b in budgets)
     clock = "wall-clock seconds" if args.wall else "CPU seconds, one core"
-    print(f"value at the initial belief, lower/upper bound, after {clock}")
+    print(f"value at the initial belief, lower/upper bound, after {clock}; {_load()}")
     print("(toolkit-*: pomdp-toolkit lower bound; pomdp-py-pomcp: POMCP root value estimate, not a bound)")
+    if exe is None:
+        print("(SARSOP C++ column skipped: no pomdpsol found; give --sarsop PATH or put it on PATH)")
+    else:
+        print("(SARSOP C++: pomdpsol --timeout T, CPU seconds after loading, run right after Comity's solvers)")
     print(head)
     print("-" * len(head))
-    for mname, path in models:
+    checks: list[str] = []
+    histories: dict[tuple[str, str], list] = {}
+    ratios: list[str] = []
+    for mname, rel in models:
+        path = bench_model(rel)
         if not path.exists():
             print(f"{mname:<10} (missing {path})")
             continue
         for sname in args.solvers or OURS:
-            cells = run_ours(path, sname, budgets)
+            cells, hist, res, model = run_ours(path, sname, budgets)
+            histories[(mname, sname)] = hist
             print(f"{mname:<10} {sname:<16}" + "".join(f"{c:>22}" for c in cells), flush=True)
+            if res is not None and args.episodes and math.isfinite(res.value_lower):
+                checks.append(_check_row(mname, sname, res.value_lower, res.policy, model, args.episodes))
+        if exe is not None:
+            cells, hist, policy, note = run_cpp(exe, path, mname, budgets)
+            histories[(mname, "SARSOP C++")] = hist
+            print(f"{mname:<10} {'SARSOP C++':<16}" + "".join(f"{c:>22}" for c in cells), flush=True)
+            if policy is not None and args.episodes:
+                checks.append(_check_row(mname, "SARSOP C++", hist[-1][1], policy, model, args.episodes))
+            ours = histories.get((mname, "sarsop"))
+            if ours and hist:
+                cols = []
+                for b in budgets:
+                    lo, ref = _at(ours, b)[0], _at(hist, b)[0]
+                    cols.append("-" if lo is None or ref is None else f"{100 * (lo - ref) / max(abs(ref), 1e-9):+.1f}%")
+                ratios.append(f"{mname:<10} " + "".join(f"{c:>12}" for c in cols))
         for peer in peers:
             cells = run_peer(peer, path, budgets)
             print(f"{mname:<10} {peer:<16}" + "".join(f"{c:>22}" for c in cells), flush=True)
+        print(f"{'':<10} ({_load()})", flush=True)
+    if ratios:
+        print("\nComity sarsop's lower bound against the C++ SARSOP's, (ours - theirs) / |theirs|:")
+        print(f"{'model':<10} " + "".join(f"{f'{b:g} s':>12}" for b in budgets))
+        print("\n".join(ratios))
+    targets = [(m, t) for m, ts in TARGETS.items() for t in ts if any(k[0] == m for k in histories)]
+    if targets:
+        print("\ntime to target: first time the lower bound reaches it (seconds; '-': not within the run)")
+        solvers = sorted({k[1] for k in histories if k[0] in TARGETS}, key=lambda x: (x == "SARSOP C++", x))
+        print(f"{'model':<10} {'target':>8}" + "".join(f"{s:>14}" for s in solvers))
+        for m, t in targets:
+            cells = []
+            for sname in solvers:
+                sec = time_to(histories.get((m, sname), []), t)
+                cells.append("-" if sec is None else f"{sec:.2f}")
+            print(f"{m:<10} {t:>8g}" + "".join(f"{c:>14}" for c in cells))
+    if checks:
+        print("\nclaimed lower bound at the end against the policy's simulated discounted value")
+        print("(mean of the episodes; margin = 3 standard errors + the truncated tail; BUG: the bound is contradicted)")
+        print(f"{'model':<10} {'solver':<16} {'claimed lower':>14} {'simulated':>14} {'margin':>10}  check")
+        print("\n".join(checks))
+    print(f"\n({_load()})")
     return 0
 
 

@@ -87,8 +87,18 @@ class AlphaSet:
 
     def add_many(self, alphas: np.ndarray, actions: np.ndarray) -> None:
         """Append vectors ``(n, S)`` with their actions."""
-        for alpha, a in zip(alphas, actions, strict=True):
-            self.add(alpha, int(a))
+        alphas = np.atleast_2d(alphas)
+        n = alphas.shape[0]
+        if self.K + n > self.GT.shape[1]:
+            cap = max(2 * self.K, self.K + n)
+            GT = np.full((self.S, cap), PAD)
+            GT[:, : self.K] = self.GT[:, : self.K]
+            acts = np.zeros(cap, dtype=np.int64)
+            acts[: self.K] = self.actions[: self.K]
+            self.GT, self.actions = GT, acts
+        self.GT[:, self.K : self.K + n] = alphas.T
+        self.actions[self.K : self.K + n] = actions
+        self.K += n
 
     def keep(self, columns: np.ndarray) -> None:
         """Keep only the given columns (in their order), dropping the others."""

@@ -22,10 +22,9 @@ from planner.solvers.model import Prepared
 
 __all__ = ["Sawtooth", "fib_q"]
 
-#: Models with at most this many states keep a dense copy of the points for evaluation.
+#: Models with at most this many states keep a dense indicator of the points' supports:
+#: the points whose support lies inside a query's are found by one BLAS product.
 _DENSE_MAX_STATES = 300
-#: A query uses the dense path while rows * points * states stays below this.
-_DENSE_MAX_WORK = 6_000_000
 _CHUNK = 2_000_000
 
 
@@ -117,9 +116,9 @@ class Sawtooth:
         self._pt_ids = np.zeros(0, dtype=np.int64)  # indexed points, grouped by state
         self._recent = np.zeros((rebuild_every, self.S))  # indicator rows of unindexed points
         self._indptr_arr = np.zeros(1, dtype=np.int64)
-        # Dense 1/b_i(s) on the support, +inf elsewhere: the dense evaluation path.
+        # Dense support indicators of the points (small models): candidates by BLAS.
         self._dense_ok = self.S <= _DENSE_MAX_STATES
-        self._Winf = np.full((64, self.S), np.inf) if self._dense_ok else None
+        self._ind = np.zeros((64, self.S)) if self._dense_ok else None
 
     # ---------------------------------------------------------------- points
     @property
@@ -163,11 +162,11 @@ class Sawtooth:
         self._delta[self._n] = min(0.0, value - float(self.Vc[supp] @ belief[supp]))
         self._recent[self._n - self._indexed, supp] = 1.0
         if self._dense_ok:
-            if self._n >= self._Winf.shape[0]:
-                W = np.full((2 * self._Winf.shape[0], self.S), np.inf)
-                W[: self._n] = self._Winf[: self._n]
-                self._Winf = W
-            self._Winf[self._n, supp] = 1.0 / belief[supp]
+            if self._n >= self._ind.shape[0]:
+                W = np.zeros((2 * self._ind.shape[0], self.S))
+                W[: self._n] = self._ind[: self._n]
+                self._ind = W
+            self._ind[self._n, supp] = 1.0
         self._n += 1
         if self._n - self._indexed >= self._rebuild_every:
             self._rebuild()
@@ -216,11 +215,40 @@ class Sawtooth:
             return base
         Qd = np.zeros((m, self.S))
         Qd[rowid, cols] = vals
-        if self._dense_ok and m * n * self.S <= _DENSE_MAX_WORK:
-            return base + self._dense_correction(Qd)
         rows_l: list[np.ndarray] = []
         pts_l: list[np.ndarray] = []
-        ni = self._indexed
+        if self._dense_ok:
+            # points with no support state where the query is zero
+            outside = self._ind[:n] @ (Qd <= 0.0).T  # (n, m)
+            cc, rr = np.nonzero(outside == 0.0)
+            rows_l.append(rr)
+            pts_l.append(cc)
+        else:
+            self._index_candidates(cols, rowid, m, rows_l, pts_l)
+        rows = np.concatenate(rows_l) if rows_l else np.zeros(0, dtype=np.int64)
+        if rows.size == 0:
+            return base
+        pts = np.concatenate(pts_l)
+        if self._indptr_arr.shape[0] != n + 1:
+            self._indptr_arr = np.asarray(self._indptr, dtype=np.int64)
+        ip = self._indptr_arr
+        lens = self._lens[pts]
+        offs = np.zeros(lens.size, dtype=np.int64)
+        np.cumsum(lens[:-1], out=offs[1:])
+        total = int(lens.sum())
+        flat = np.arange(total) - np.repeat(offs - ip[pts], lens)
+        qv = Qd[np.repeat(rows, lens), self._indices[flat]]
+        phi = np.minimum.reduceat(qv / self._data[flat], offs)
+        corr = phi * self._delta[pts]
+        best = np.zeros(m)
+        np.minimum.at(best, rows, corr)
+        return base + best
+
+    def _index_candidates(
+        self, cols: np.ndarray, rowid: np.ndarray, m: int, rows_l: list[np.ndarray], pts_l: list[np.ndarray]
+    ) -> None:
+        """Append the (row, point) pairs whose point support lies inside the row's, by the index."""
+        n, ni = self._n, self._indexed
         if ni:
             pp = self._pt_ptr
             L = pp[cols + 1] - pp[cols]
@@ -242,37 +270,8 @@ class Sawtooth:
             cc, rr = np.nonzero(cntr == self._lens[ni:n][:, None])
             rows_l.append(rr)
             pts_l.append(cc + ni)
-        rows = np.concatenate(rows_l) if rows_l else np.zeros(0, dtype=np.int64)
-        if rows.size == 0:
-            return base
-        pts = np.concatenate(pts_l)
-        if self._indptr_arr.shape[0] != n + 1:
-            self._indptr_arr = np.asarray(self._indptr, dtype=np.int64)
-        ip = self._indptr_arr
-        lens = self._lens[pts]
-        offs = np.zeros(lens.size, dtype=np.int64)
-        np.cumsum(lens[:-1], out=offs[1:])
-        total = int(lens.sum())
-        flat = np.arange(total) - np.repeat(offs - ip[pts], lens)
-        qv = Qd[np.repeat(rows, lens), self._indices[flat]]
-        phi = np.minimum.reduceat(qv / self._data[flat], offs)
-        corr = phi * self._delta[pts]
-        best = np.zeros(m)
-        np.minimum.at(best, rows, corr)
-        return base + best
-
-    def _dense_correction(self, Qd: np.ndarray) -> np.ndarray:
-        """``min(0, min_i phi_i(q) delta_i)`` per row by broadcasting (NaN-ignoring minimum)."""
-        n = self._n
-        step = max(1, _CHUNK // (Qd.shape[0] * self.S))
-        best = np.zeros(Qd.shape[0])
-        with np.errstate(invalid="ignore"):
-            for i in range(0, n, step):
-                W = self._Winf[i : min(n, i + step)]
-                phi = np.fmin.reduce(Qd[:, None, :] * W[None, :, :], axis=2)  # (m, chunk)
-                np.minimum(best, (phi * self._delta[i : min(n, i + step)]).min(axis=1), out=best)
-        return best
 
     def value(self, belief: np.ndarray) -> float:
         """The bound at one belief ``(S,)``."""
-        return float(self.query(sp.csr_array(belief.reshape(1, -1)))[0])
+        supp = np.flatnonzero(belief)
+        return float(self.query_raw(np.array([0, supp.size]), supp, belief[supp])[0])

@@ -83,13 +83,17 @@ class Prepared:
             ``(N*Z, S)`` csr; row ``n*Z + o`` is ``beliefs[n] @ M[a][o]``.
         """
         S, Z = self.S, self.Z
-        prod = (beliefs @ self.Mh[a]).tocoo()
-        o = prod.col // S
-        rows = prod.row * Z + o
-        cols = prod.col - o * S
-        out = sp.csr_array((prod.data, (rows, cols)), shape=(beliefs.shape[0] * Z, S))
-        out.sum_duplicates()
-        return out
+        N = beliefs.shape[0]
+        prod = beliefs @ self.Mh[a]
+        if not prod.has_sorted_indices:
+            prod.sort_indices()
+        # Within a row of the product, the columns o*S + s are sorted, so the entries of
+        # child (n, o) are already contiguous and in order: only indptr is new.
+        o = prod.indices // S
+        row = np.repeat(np.arange(N), np.diff(prod.indptr))
+        indptr = np.zeros(N * Z + 1, dtype=np.int64)
+        np.cumsum(np.bincount(row * Z + o, minlength=N * Z), out=indptr[1:])
+        return sp.csr_array((prod.data, prod.indices - o * S, indptr), shape=(N * Z, S))
 
 
 def prepare(pomdp: POMDP) -> Prepared:

@@ -204,9 +204,29 @@ class _PointBased:
 
 
 def _dedupe(alphas: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    _, keep = np.unique(np.round(alphas, 9), axis=0, return_index=True)
+    """The first of each group of equal rows (to 9 decimals), in their order.
+
+    Rows are compared by two random projections of their rounded entries, so the
+    de-duplication is two dense products and a 1-D sort (``np.unique(axis=0)`` sorts
+    the rows themselves, about 30 times slower on Tag); distinct rows that collide on
+    both are dropped, which keeps the set a lower bound (any subset of valid vectors
+    is one).
+    """
+    if alphas.shape[0] <= 1:
+        return alphas, actions
+    S = alphas.shape[1]
+    proj = _HASH_DIRS.get(S)
+    if proj is None:
+        proj = _HASH_DIRS[S] = np.random.default_rng(S).standard_normal((S, 2))
+    h = np.round(alphas, 9) @ proj
+    key = np.round(h[:, 0], 6) + 1j * np.round(h[:, 1], 6)
+    _, keep = np.unique(key, return_index=True)
     keep.sort()
     return alphas[keep], actions[keep]
+
+
+#: Per number of states, the fixed random directions :func:`_dedupe` hashes rows with.
+_HASH_DIRS: dict[int, np.ndarray] = {}
 
 
 class PBVISolver(_PointBased):

@@ -101,6 +101,9 @@ class SARSOPSolver:
         startup_share: the blind lower bound and the fast informed bound stop improving
             once these fractions of ``time_limit`` have passed (each is a valid bound
             whenever it stops).
+        stage_every: seconds of trials between two rounds of stages (each round
+            re-reads every belief met, so rounds after every trial cost more than
+            they give).
     """
 
     name = "sarsop"
@@ -116,8 +119,10 @@ class SARSOPSolver:
         seed: int = 0,
         corner_states: int = 100,
         startup_share: tuple[float, float] = (0.05, 0.15),
+        stage_every: float = 0.2,
     ) -> None:
         self.startup_share = (float(startup_share[0]), float(startup_share[1]))
+        self.stage_every = stage_every
         self.corner_states = corner_states
         self.max_iterations = max_iterations
         self.stage_share = stage_share
@@ -239,20 +244,18 @@ class SARSOPSolver:
             trials += 1
             kind_time[kind] += time.perf_counter() - trial_start
             now = time.perf_counter()
-            if self.stage_share > 0 and now - t0 < time_limit:
+            if self.stage_share > 0 and now - t0 < time_limit and now - since_stages >= self.stage_every:
                 # Perseus stages over every belief met so far: fast batched lower-bound
                 # backups, for as long as the trials since the last stages took (scaled by
                 # stage_share), or until they no longer improve any of these beliefs.
                 budget = (now - since_stages) * self.stage_share / (1.0 - self.stage_share)
                 Bs = points.csr()
                 vals = lower.values(Bs)
-                first = True
                 while True:
-                    deadline = t0 + time_limit if first else min(t0 + time_limit, now + budget)
+                    deadline = min(t0 + time_limit, now + budget)
                     old = vals
                     lower, vals, complete = perseus_stage(prep, Bs, lower, vals, rng, deadline=deadline)
                     stages += 1
-                    first = False
                     if not complete or float(np.max(vals - old)) < precision * (1.0 - g):
                         break
                     if time.perf_counter() >= min(t0 + time_limit, now + budget):
