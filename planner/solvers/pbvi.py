@@ -79,11 +79,11 @@ def sample_beliefs(
         deadline: a ``time.perf_counter()`` value at which to stop early.
 
     Returns:
-        ``(n, S)`` beliefs, duplicates removed (so possibly fewer than ``n`` if the
+        ``(n, S)`` csr beliefs, duplicates removed (so possibly fewer than ``n`` if the
         reachable set is smaller, or time ran out).
     """
     S = prep.S
-    found = [prep.initial[None, :]]
+    found = [sp.csr_array(prep.initial[None, :])]
     count = 1
     cur = np.tile(prep.initial, (walkers, 1))
     steps = 0
@@ -103,9 +103,9 @@ def sample_beliefs(
                 new.append(row.copy())
         stale = 0 if new else stale + 1
         if new:
-            found.append(np.vstack(new))
+            found.append(sp.csr_array(np.vstack(new)))
             count += len(new)
-    return np.vstack(found)[:n].reshape(-1, S)
+    return sp.csr_array(sp.vstack(found, format="csr")[:n]).reshape(-1, S)
 
 
 def perseus_stage(

@@ -42,28 +42,38 @@ _TINY = 1e-12
 
 
 class _BeliefSet:
-    """Distinct beliefs met so far, kept as a growing csr matrix."""
+    """Distinct beliefs met so far, kept sparse as a growing csr matrix."""
 
     def __init__(self, S: int) -> None:
         self.S = S
-        self._rows: list[np.ndarray] = []
         self._keys: set[bytes] = set()
+        self._blocks: list[sp.csr_array] = []
+        self._n = 0
         self._csr: sp.csr_array | None = None
 
     def __len__(self) -> int:
-        return len(self._rows)
+        return self._n
 
-    def add(self, beliefs: np.ndarray) -> None:
-        for row in beliefs:
-            key = np.round(row, 9).tobytes()
+    def add(self, beliefs: np.ndarray | sp.csr_array) -> None:
+        """Add the rows not met before (compared to 9 decimals)."""
+        B = sp.csr_array(beliefs)
+        keep = []
+        for i in range(B.shape[0]):
+            lo, hi = B.indptr[i], B.indptr[i + 1]
+            key = B.indices[lo:hi].tobytes() + np.round(B.data[lo:hi], 9).tobytes()
             if key not in self._keys:
                 self._keys.add(key)
-                self._rows.append(row)
-                self._csr = None
+                keep.append(i)
+        if keep:
+            self._blocks.append(B[np.asarray(keep)] if len(keep) < B.shape[0] else B)
+            self._n += len(keep)
+            self._csr = None
 
     def csr(self) -> sp.csr_array:
+        """Every belief as one ``(n, S)`` csr matrix."""
         if self._csr is None:
-            self._csr = sp.csr_array(np.vstack(self._rows))
+            self._csr = sp.csr_array(sp.vstack(self._blocks, format="csr"))
+            self._blocks = [self._csr]
         return self._csr
 
 
@@ -110,11 +120,11 @@ class SARSOPSolver:
 
     def __init__(
         self,
-        gap_fraction: float | tuple[float, ...] = (0.5, 0.0),
+        gap_fraction: float | tuple[float, ...] = (0.95, 0.5),
         max_depth: int = 300,
         prune_growth: float = 1.5,
         max_iterations: int | None = None,
-        stage_share: float = 0.5,
+        stage_share: float = 0.25,
         n_sample: int = 2000,
         seed: int = 0,
         corner_states: int = 100,
@@ -240,6 +250,8 @@ class SARSOPSolver:
             for node in reversed(path):
                 self._backup(prep, node, lower, upper)
                 backups += 1
+                if time.perf_counter() - t0 >= time_limit:
+                    break  # the bounds stay valid: the shallower beliefs keep theirs
             points.add(np.vstack([node.b for node in path]))
             trials += 1
             kind_time[kind] += time.perf_counter() - trial_start
