@@ -47,6 +47,7 @@ __all__ = ["main"]
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
+import solvers_ref  # noqa: E402
 from solvers_ref import (  # noqa: E402
     bench_model,
     bound_check,
@@ -75,7 +76,7 @@ MODELS = [
 ]
 #: Time-to-target goals (issue 15): the first time each solver's lower bound reaches them.
 TARGETS = {"Tag": (-6.5, -6.3), "Hallway2": (0.30, 0.35), "RS(5,5)": (20.0,)}
-QUICK_MODELS = ("Tiger", "tiger-6", "elev-40", "Hallway2", "Tag", "RS(4,4)")
+QUICK_MODELS = ("Tiger", "tiger-2", "elev-40", "Hallway", "Hallway2", "Tag", "RS(4,4)", "RS(5,5)", "RS(7,8)", "queue-3")
 OURS = ("vi", "qmdp", "fib", "pbvi", "perseus", "sarsop", "ip")
 PEERS = ("toolkit-pbvi", "toolkit-perseus", "toolkit-hsvi", "pomdp-py-pomcp")
 #: pomdp-toolkit needs a dense S x A x S x O reward table: skip models where it is huge.
@@ -323,6 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wall", action="store_true", help="wall-clock time limits instead of CPU time")
     p.add_argument("--sarsop", metavar="PATH", help="the C++ SARSOP's pomdpsol (default: pomdpsol on PATH)")
     p.add_argument("--episodes", type=int, default=400, help="simulated episodes per bound check (0: none)")
+    p.add_argument("--shared", metavar="DIR", help="the shared/ folder of models (default: beside the repository)")
     p.add_argument("--peer-worker", nargs=3, metavar=("PEER", "MODEL", "BUDGET"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if not args.wall:
@@ -342,6 +344,8 @@ def main(argv: list[str] | None = None) -> int:
         models = [(n, r) for n, r in models if n in args.models]
     peers = () if args.no_peers else PEERS
     exe = find_pomdpsol(args.sarsop)
+    if args.shared:
+        solvers_ref.SHARED = Path(args.shared)
     head = f"{'model':<10} {'solver':<16}" + "".join(f"{f'after {b:g} s':>22}" for b in budgets)
     clock = "wall-clock seconds" if args.wall else "CPU seconds, one core"
     print(f"value at the initial belief, lower/upper bound, after {clock}; {_load()}")

@@ -75,7 +75,7 @@ def bench_model(rel: str) -> Path:
             model = load_scenario(name, overrides, with_world=False).model
             write_pomdp(compile_model(model, time_model="phase").pomdp, out)
         return out
-    return SHARED / rel
+    return SHARED / rel  # bench/solvers.py --shared replaces SHARED
 
 
 def find_pomdpsol(option: str | None) -> Path | None:

@@ -54,11 +54,15 @@ def _num(x: float | None) -> float | None:
 
 
 def _process_seconds() -> float:
-    """Wall-clock seconds since this process started (0.0 where the system does not say).
+    """Wall-clock seconds since this process started, if it was started as ``comity solve``.
 
     Linux gives the start in clock ticks since boot (``/proc/self/stat``, field 22),
-    on the clock ``CLOCK_BOOTTIME`` counts.
+    on the clock ``CLOCK_BOOTTIME`` counts. A process that runs :func:`run` in some
+    other way (a test calling ``main``, a script) gets 0.0, as does a system that does
+    not say.
     """
+    if sys.argv[1:2] != ["solve"]:
+        return 0.0
     try:
         with open("/proc/self/stat", encoding="ascii") as f:
             fields = f.read().rsplit(")", 1)[1].split()
