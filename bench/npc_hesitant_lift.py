@@ -21,7 +21,7 @@ import numpy as np
 
 from game_server.world import World
 from npc_agent.arena import episode_seed, play_arena_episode
-from npc_agent.controller import PlanOptions, make_controller, prepare
+from npc_agent.controller import PlanOptions, PolicyController, prepare
 from npc_agent.scripted import make_controller as make_scripted
 from scenarios.loader import load_scenario
 
@@ -39,7 +39,7 @@ def trace(seeds: int) -> None:
         world = World(sc.world, seed)
         if world.agent("player_0").intention != "exit":
             continue
-        npc = make_controller("pogsmdp", "npc_0", {"pogsmdp": plan})
+        npc = PolicyController(plan, "npc_0")
         people = make_scripted("scripted:hesitant", "player_0")
         rng = np.random.default_rng([seed, 2])
         first = None

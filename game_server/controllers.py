@@ -1,36 +1,71 @@
-"""Controllers by name, without ``game_server`` importing who provides them.
+"""The controller contract: what drives a seat that no client holds, and how one is built.
 
-A *controller* picks a seat's move every tick (``act(world, rng) -> Action``). The
-PettingZoo env and other shells accept a controller object, a factory
-(``factory(seat_id) -> controller``) or a name such as ``"scripted:polite"``. A name
-is ``KIND:ARGS`` (or just ``KIND``); the factory registered for ``KIND`` builds the
-controller from the whole name and the seat id.
+Every local player, scripted or NPC, in every shell (the server's instances, the
+PettingZoo env, the arena, ``comity npc``'s remote NPC) is a :class:`Controller`,
+built by a :data:`ControllerFactory` from a name and a :class:`ControllerContext`.
+This module is the one place for both; ``game_server`` never imports who provides
+them.
+
+**The controller** (:class:`Controller`):
+
+* ``act(world, rng) -> Action`` is called once every world tick, before the world
+  steps, on the caller's thread (the server's event loop: it must be fast; a slow
+  planner runs as its own process, :mod:`npc_agent.remote`). ``world`` is the
+  :class:`game_server.world.World` the seat plays in, read only; a controller sees a
+  new episode as a new ``World`` object (``world is not self._last_world``) and
+  resets itself then. ``rng`` is the generator it draws from: the arena and the env
+  share one generator among a world's controllers, the server gives each seat its
+  own (``default_rng([seed, 7, seat index])``), so a controller never seeds itself.
+* ``belief() -> Mapping | None`` is the JSON-able record of its last decision (the
+  NPC's belief marginals, action, value, resync count...), written per tick to the
+  session log's ``beliefs``; ``None`` when there is nothing to log (scripted players).
+
+**The factory** (:data:`ControllerFactory`): ``factory(name, context) -> Controller``.
+A name is ``KIND`` or ``KIND:ARGS`` (``scripted:hesitant``, ``pogsmdp:time_limit=3``);
+the factory registered for ``KIND`` gets the whole name and a
+:class:`ControllerContext`: the seat, the loaded scenario it plays (so a policy NPC
+compiles and solves that scenario: no look-up from a world back to its scenario),
+and the people model the NPC plans with (an overlay of fitted person behaviour;
+``None``: the scenario's authored model). A factory does its slow work (compile,
+solve, both cached) when it is called, not at the first tick, and raises
+``ValueError`` naming the seat and the name when it cannot build the controller.
 
 Factories come from two places:
 
 * :func:`register_controller` (a package or a test registers one in code);
 * the entry point group ``comity.controllers``: each entry point's name is a kind,
-  its object a factory ``(name, seat_id) -> controller``. ``npc_agent`` declares
-  ``scripted = "npc_agent.scripted:make_controller"`` in ``pyproject.toml``, so
-  ``game_server`` builds scripted players without importing ``npc_agent`` itself.
-  Only the entry point named by the asked-for kind is loaded (so ``scripted:polite``
-  imports ``npc_agent.scripted`` and nothing another entry point would pull in).
+  its object a factory. ``npc_agent`` declares ``scripted``, ``pogsmdp``, ``pomdp``,
+  ``mdp`` and ``reactive`` in ``pyproject.toml``. Only the entry point named by the
+  asked-for kind is loaded (``scripted:polite`` imports ``npc_agent.scripted`` and
+  nothing another entry point would pull in).
+
+**Seat filling** (:class:`SeatControllers`): a server instance (or a study
+condition) is given the controller names for its NPC seats and its other seats,
+with the scenario and people model to build them with; it builds a controller by
+name whenever a seat needs one (at the start, or when a person or remote NPC drops).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from importlib.metadata import entry_points
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from game_server.world.maps import Action
 
+if TYPE_CHECKING:
+    from game_server.world import World
+    from scenarios.loader import Scenario
+
 __all__ = [
     "ENTRY_POINT_GROUP",
     "Controller",
+    "ControllerContext",
     "ControllerFactory",
+    "SeatControllers",
     "build_controller",
     "controller_kinds",
     "register_controller",
@@ -42,15 +77,46 @@ ENTRY_POINT_GROUP = "comity.controllers"
 
 @runtime_checkable
 class Controller(Protocol):
-    """Anything that picks a move for its seat each tick."""
+    """Anything that picks a move for its seat each tick (see the module docstring)."""
 
-    def act(self, world: Any, rng: np.random.Generator) -> Action:
-        """The move for this tick (``world`` is a :class:`game_server.world.World`, read only)."""
+    def act(self, world: World, rng: np.random.Generator) -> Action:
+        """The move for this tick.
+
+        Args:
+            world: the world the seat plays in (read only; a new object is a new episode).
+            rng: the generator to draw from (the caller's; see the module docstring).
+
+        Returns:
+            The seat's move.
+        """
+        ...
+
+    def belief(self) -> Mapping[str, Any] | None:
+        """The JSON-able record of the last decision for the session log, or ``None``."""
         ...
 
 
-#: ``factory(name, seat_id) -> controller``: builds a controller from its full name (``scripted:polite``).
-ControllerFactory = Callable[[str, str], Controller]
+@dataclass(frozen=True, slots=True)
+class ControllerContext:
+    """What a factory builds a controller for.
+
+    Attributes:
+        seat: the agent id of the seat it will play (``npc_0``).
+        scenario: the loaded :class:`scenarios.loader.Scenario` whose world the seat
+            plays (``None`` where the caller has only a world spec: kinds that need a
+            model then refuse to build).
+        people_model: the people model the NPC plans with instead of the scenario's
+            authored person behaviour (``None``: the authored model). Policy factories
+            refuse one they cannot use rather than ignore it.
+    """
+
+    seat: str
+    scenario: Scenario | None = None
+    people_model: object | None = None
+
+
+#: ``factory(name, context) -> controller``: builds a controller from its full name (``scripted:polite``).
+ControllerFactory = Callable[[str, ControllerContext], Controller]
 
 _FACTORIES: dict[str, ControllerFactory] = {}
 
@@ -60,7 +126,7 @@ def register_controller(kind: str, factory: ControllerFactory) -> None:
 
     Args:
         kind: the name's part before ``:`` (``scripted``).
-        factory: ``factory(name, seat_id) -> controller``.
+        factory: ``factory(name, context) -> controller``.
 
     Raises:
         ValueError: if ``kind`` is empty or holds a ``:``.
@@ -83,37 +149,77 @@ def controller_kinds() -> tuple[str, ...]:
     return tuple(sorted(set(_FACTORIES) | declared))
 
 
-def build_controller(spec: str | Controller | Callable[[str], Controller], seat_id: str) -> Controller:
-    """A controller for ``seat_id`` from a name, a factory or a controller.
+def build_controller(spec: str | Controller, context: ControllerContext) -> Controller:
+    """A controller for ``context.seat`` from a name or a controller.
 
     Args:
-        spec: a controller (has ``act``), returned as it is; a callable
-            ``factory(seat_id) -> controller`` (a controller class taking the seat id
-            counts); or a name ``KIND[:ARGS]`` built by the factory registered for ``KIND``.
-        seat_id: the seat it will play.
+        spec: a controller (has ``act`` and ``belief``), returned as it is; or a name
+            ``KIND[:ARGS]`` built by the factory registered for ``KIND``.
+        context: the seat, scenario and people model it is built for.
 
     Returns:
         The controller.
 
     Raises:
         ValueError: if a name's kind has no factory (the message lists the kinds there
-            are), the factory rejects the name, or a factory returns something
-            without ``act``.
+            are), the factory rejects the name or the context, a factory returns
+            something that is not a :class:`Controller`, or ``spec`` is neither.
     """
-    if isinstance(spec, Controller) and not isinstance(spec, type):
-        return spec
-    if callable(spec):  # a factory, or a controller class taking the seat id
-        made = spec(seat_id)
-    elif isinstance(spec, str):
+    seat = context.seat
+    if isinstance(spec, str):
         kind = spec.split(":", 1)[0]
         if kind not in _FACTORIES:
             _load_entry_point(kind)
         if kind not in _FACTORIES:
             known = ", ".join(controller_kinds()) or "none registered"
-            raise ValueError(f"seat {seat_id!r}: no controller kind {kind!r} for {spec!r} (kinds: {known})")
-        made = _FACTORIES[kind](spec, seat_id)
-    else:
-        raise ValueError(f"seat {seat_id!r}: a controller is a name, a factory or an object with act(), got {spec!r}")
-    if not isinstance(made, Controller):
-        raise ValueError(f"seat {seat_id!r}: the factory for {spec!r} returned {made!r}, which has no act()")
-    return made
+            raise ValueError(f"seat {seat!r}: no controller kind {kind!r} for {spec!r} (kinds: {known})")
+        made = _FACTORIES[kind](spec, context)
+        if not isinstance(made, Controller):
+            raise ValueError(f"seat {seat!r}: the factory for {spec!r} returned {made!r}, which has no act()/belief()")
+        return made
+    if isinstance(spec, Controller) and not isinstance(spec, type):
+        return spec
+    raise ValueError(f"seat {seat!r}: a controller is a name or an object with act() and belief(), got {spec!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class SeatControllers:
+    """Who drives the seats of a server instance that no client holds.
+
+    Attributes:
+        npc: the controller name for NPC seats (``pogsmdp``, ``scripted:polite``);
+            ``None``: no local NPC (a remote NPC or a person connects with role npc; an
+            NPC seat set to be played locally then gets ``scripted``).
+        scripted: the controller name for every other seat no person takes.
+        scenario: the loaded scenario the instances play (for :class:`ControllerContext`).
+        people_model: the people model the NPC plans with (``None``: the authored one).
+    """
+
+    npc: str | None = "scripted:polite"
+    scripted: str = "scripted:polite"
+    scenario: Scenario | None = None
+    people_model: object | None = None
+
+    def context(self, seat: str) -> ControllerContext:
+        """The context a controller for ``seat`` is built with."""
+        return ControllerContext(seat, self.scenario, self.people_model)
+
+    def build(self, seat: str, role: str, *, npc_only: bool = False) -> Controller | None:
+        """A fresh controller for ``seat`` (of ``role``), by name.
+
+        Args:
+            seat: the agent id.
+            role: its role (``npc`` seats get :attr:`npc`, the others :attr:`scripted`).
+            npc_only: for an NPC seat, ``None`` rather than a scripted stand-in when
+                there is no local NPC (a remote NPC's seat after it dropped).
+
+        Returns:
+            The controller, or ``None``.
+
+        Raises:
+            ValueError: if a factory refuses (see :func:`build_controller`).
+        """
+        name: str | None = self.scripted
+        if role == "npc":
+            name = self.npc if self.npc is not None or npc_only else self.scripted
+        return None if name is None else build_controller(name, self.context(seat))

@@ -29,15 +29,16 @@ import numpy as np
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from game_server.controllers import build_controller
+from game_server.controllers import Controller, ControllerContext, build_controller
 from game_server.world import Action, World
+from scenarios.loader import Scenario
 from scenarios.world_spec import WorldSpec
 
 __all__ = ["ComityParallelEnv", "env", "load_world_spec", "parallel_env", "raw_env"]
 
 
-def load_world_spec(scenario: str | WorldSpec, overrides: Mapping[str, str] | None = None) -> WorldSpec:
-    """The world spec of a shipped scenario (by name or path), or ``scenario`` itself if it is one.
+def load_world_spec(scenario: str | Scenario | WorldSpec, overrides: Mapping[str, str] | None = None) -> WorldSpec:
+    """The world spec of a scenario (by name, path or loaded), or ``scenario`` itself if it is one.
 
     Raises:
         scenarios.errors.ScenarioError: if the scenario cannot be loaded.
@@ -45,12 +46,20 @@ def load_world_spec(scenario: str | WorldSpec, overrides: Mapping[str, str] | No
     """
     if isinstance(scenario, WorldSpec):
         return scenario
+    sc = _load_scenario(scenario, overrides)
+    if sc.world is None:
+        raise ValueError(f"scenario {sc.name!r} has no map/world sections, so it cannot be played")
+    return sc.world
+
+
+def _load_scenario(scenario: str | Scenario, overrides: Mapping[str, str] | None) -> Scenario:
+    if isinstance(scenario, Scenario):
+        if overrides:
+            raise ValueError("overrides apply to a scenario by name or path, not to a loaded Scenario")
+        return scenario
     from scenarios.loader import load_scenario
 
-    sc = load_scenario(scenario, overrides)
-    if sc.world is None:
-        raise ValueError(f"scenario {scenario!r} has no map/world sections, so it cannot be played")
-    return sc.world
+    return load_scenario(scenario, overrides)
 
 
 class ComityParallelEnv(ParallelEnv):
@@ -60,20 +69,22 @@ class ComityParallelEnv(ParallelEnv):
 
     def __init__(
         self,
-        scenario: str | WorldSpec = "elevator",
+        scenario: str | Scenario | WorldSpec = "elevator",
         *,
-        scripted: Mapping[str, Any] | None = None,
+        scripted: Mapping[str, str | Controller] | None = None,
         agents: list[str] | None = None,
         view_radius: int = 3,
         render_mode: str | None = None,
         overrides: Mapping[str, str] | None = None,
     ) -> None:
         """Args:
-        scenario: a shipped scenario's name, a path, or a :class:`WorldSpec`.
-        scripted: seat -> controller name (``"scripted:polite"``, built by the factory
-            registered for its kind, see :mod:`game_server.controllers`), a factory
-            ``factory(seat_id)`` or a controller with ``act(world, rng)``; these seats
-            are played inside the env.
+        scenario: a shipped scenario's name, a path, a loaded :class:`Scenario`, or a
+            :class:`WorldSpec` (then no controller that needs the model can be named).
+        scripted: seat -> controller name (``"scripted:polite"``, ``"pogsmdp"``, built
+            by the factory registered for its kind with the scenario in its
+            :class:`~game_server.controllers.ControllerContext`, see
+            :mod:`game_server.controllers`) or a controller; these seats are played
+            inside the env.
         agents: the seats to expose (default: every npc/person seat not in ``scripted``;
             other seats get ``scripted:polite``).
         view_radius: radius of the local grid view.
@@ -83,7 +94,11 @@ class ComityParallelEnv(ParallelEnv):
         Raises:
             ValueError: on an unknown seat, controller name or render mode.
         """
-        self.spec = load_world_spec(scenario, overrides)
+        #: the loaded scenario (``None`` when built from a bare world spec)
+        self.scenario: Scenario | None = None
+        if not isinstance(scenario, WorldSpec):
+            self.scenario = _load_scenario(scenario, overrides)
+        self.spec = load_world_spec(scenario if self.scenario is None else self.scenario)
         if render_mode not in (None, "ansi", "human"):
             raise ValueError(f"render_mode must be None, 'ansi' or 'human', got {render_mode!r}")
         self.render_mode = render_mode
@@ -99,11 +114,12 @@ class ComityParallelEnv(ParallelEnv):
         if overlap:
             raise ValueError(f"seats {sorted(overlap)} are both exposed and scripted")
         self.possible_agents = [s for s in seats if s in agents]
-        self._controllers: dict[str, Any] = {}
+        self._controllers: dict[str, Controller] = {}
         for sid in seats:
             if sid in agents:
                 continue
-            self._controllers[sid] = build_controller(scripted.get(sid, "scripted:polite"), sid)
+            context = ControllerContext(sid, self.scenario)
+            self._controllers[sid] = build_controller(scripted.get(sid, "scripted:polite"), context)
         self.view_radius = int(view_radius)
         size = 2 * self.view_radius + 1
         n_features = len(self.spec.grounding.features)
@@ -229,17 +245,17 @@ def _copy_space(space: gymnasium.spaces.Dict) -> gymnasium.spaces.Dict:
     return gymnasium.spaces.Dict({k: gymnasium.spaces.Box(s.low, s.high, s.shape, s.dtype) for k, s in space.items()})
 
 
-def parallel_env(scenario: str | WorldSpec = "elevator", **options: Any) -> ComityParallelEnv:
+def parallel_env(scenario: str | Scenario | WorldSpec = "elevator", **options: Any) -> ComityParallelEnv:
     """The parallel env of ``scenario`` (options as :class:`ComityParallelEnv`)."""
     return ComityParallelEnv(scenario, **options)
 
 
-def raw_env(scenario: str | WorldSpec = "elevator", **options: Any):  # noqa: ANN201 - a PettingZoo AECEnv
+def raw_env(scenario: str | Scenario | WorldSpec = "elevator", **options: Any):  # noqa: ANN201 - a PettingZoo AECEnv
     """The AEC version without wrappers."""
     return parallel_to_aec(parallel_env(scenario, **options))
 
 
-def env(scenario: str | WorldSpec = "elevator", **options: Any):  # noqa: ANN201 - a wrapped PettingZoo AECEnv
+def env(scenario: str | Scenario | WorldSpec = "elevator", **options: Any):  # noqa: ANN201 - a wrapped PettingZoo AECEnv
     """The AEC version with the usual wrappers (assert out of bounds, order enforcing)."""
     e = raw_env(scenario, **options)
     e = wrappers.AssertOutOfBoundsWrapper(e)

@@ -13,9 +13,9 @@ Rules of this module:
   together still tick at evenly spread moments); a tick that starts
   more than a quarter period late counts as late, and a tick more than a whole
   period late skips the schedule forward instead of bursting.
-- A controller's slow part (``decide``) runs in a worker thread through
-  ``loop.run_in_executor``; its result is applied at the next tick it is ready
-  for (until then its avatar stays).
+- Seats that no client holds are driven by controllers built by name through
+  :class:`game_server.controllers.SeatControllers` (the contract is documented in
+  :mod:`game_server.controllers`); ``act`` runs on the event loop, so it is fast.
 - Episode phases are an enum with a transition table; an illegal transition
   raises :class:`PhaseError` (our bug, an ``AssertionError``).
 """
@@ -28,15 +28,15 @@ import enum
 import logging
 import secrets
 import time
-from collections.abc import Mapping
 from typing import Any, Final
 
+import numpy as np
+
 from game_server import protocol
+from game_server.controllers import Controller, SeatControllers
 from game_server.replay import trajectory_hash
 from game_server.seats import (
     DEFAULT_QUESTIONNAIRE,
-    Controller,
-    ControllerFactory,
     InstanceConfig,
     JoinError,
     Member,
@@ -44,7 +44,6 @@ from game_server.seats import (
     SeatKind,
     TickStats,
     _action_name,
-    _is_split,
     _json_safe,
 )
 from game_server.session_log import SessionLog, software_versions
@@ -52,7 +51,6 @@ from game_server.session_log import SessionLog, software_versions
 __all__ = [
     "DEFAULT_QUESTIONNAIRE",
     "Controller",
-    "ControllerFactory",
     "Instance",
     "InstanceConfig",
     "JoinError",
@@ -100,7 +98,7 @@ class Instance:
         world: the World (already constructed and seeded).
         seed: the seed it was built with (logged).
         config: shared settings.
-        factories: seat kind -> controller factory (``npc`` and ``scripted``).
+        controllers: who drives the seats no client holds (names, scenario, people model).
     """
 
     def __init__(
@@ -109,13 +107,13 @@ class Instance:
         world: Any,
         seed: int,
         config: InstanceConfig,
-        factories: Mapping[str, ControllerFactory],
+        controllers: SeatControllers,
     ) -> None:
         self.id = instance_id
         self.world = world
         self.seed = seed
         self.config = config
-        self.factories = factories
+        self.controllers = controllers
         self.phase = Phase.WAITING
         self.stats = TickStats()
         self.observers: list[Member] = []
@@ -151,10 +149,14 @@ class Instance:
         return SeatKind.SCRIPTED
 
     def _give_controller(self, seat: Seat) -> None:
-        kind = "npc" if seat.role == "npc" else "scripted"
-        factory = self.factories.get(kind) or self.factories.get("scripted")
-        if seat.kind in (SeatKind.NPC, SeatKind.SCRIPTED) and factory is not None:
-            seat.controller = factory(self.world, seat.agent_id, self.seed)
+        if seat.kind in (SeatKind.NPC, SeatKind.SCRIPTED):
+            self._build_controller(seat)
+
+    def _build_controller(self, seat: Seat, *, npc_only: bool = False) -> None:
+        """A fresh controller for ``seat``, with its own generator ``[seed, 7, seat index]``."""
+        seat.controller = self.controllers.build(seat.agent_id, seat.role, npc_only=npc_only)
+        index = list(self.world.agent_ids).index(seat.agent_id)
+        seat.rng = np.random.default_rng([self.seed, 7, index])
 
     def free_seat(self, role: protocol.Role) -> Seat | None:
         """The seat a new client with ``role`` would take here, or ``None``.
@@ -278,10 +280,9 @@ class Instance:
         seat.member = None
         if self.phase == Phase.RUNNING:
             if seat.role == "npc" and seat.kind in (SeatKind.NPC, SeatKind.REMOTE):
-                factory = self.factories.get("npc")
-                seat.controller = factory(self.world, seat.agent_id, self.seed) if factory else None
-            elif self.factories.get("scripted") is not None:
-                seat.controller = self.factories["scripted"](self.world, seat.agent_id, self.seed)
+                self._build_controller(seat, npc_only=True)
+            else:
+                self._build_controller(seat)
 
     def _seat_changed(self, seat: Seat, what: str) -> None:
         if self.log is not None and not self.log.closed:
@@ -417,7 +418,6 @@ class Instance:
         start = loop.time() + self._phase * period  # staggered: instances don't all tick at once
         k = 0
         self._broadcast_state([])
-        self._plan_controllers(loop)
         while self.phase == Phase.RUNNING:
             k += 1
             due = start + k * period
@@ -457,37 +457,15 @@ class Instance:
             if seat.member is not None:
                 actions[seat.agent_id] = seat.action
                 seat.action = "stay"
-            elif seat.controller is not None:
-                ctl = seat.controller
-                if _is_split(ctl):
-                    job = seat.job
-                    if job is not None and job.done():
-                        seat.job = None
-                        try:
-                            actions[seat.agent_id] = _action_name(ctl.ground(self.world, job.result()))
-                        except Exception as exc:  # a controller bug must not stop the world
-                            self._notices.append(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
-                            actions[seat.agent_id] = "stay"
-                    else:
-                        if job is not None:
-                            self.stats.npc_waits += 1
-                        actions[seat.agent_id] = "stay"
-                else:
-                    try:
-                        actions[seat.agent_id] = _action_name(ctl.act(self.world))
-                    except Exception as exc:
-                        self._notices.append(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
-                        actions[seat.agent_id] = "stay"
+            elif seat.controller is not None and seat.rng is not None:
+                try:
+                    actions[seat.agent_id] = _action_name(seat.controller.act(self.world, seat.rng))
+                except Exception as exc:  # a controller bug must not stop the world
+                    self._notices.append(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
+                    actions[seat.agent_id] = "stay"
             else:
                 actions[seat.agent_id] = "stay"
         return actions
-
-    def _plan_controllers(self, loop: asyncio.AbstractEventLoop) -> None:
-        for seat in self.seats.values():
-            ctl = seat.controller
-            if seat.member is None and ctl is not None and _is_split(ctl) and seat.job is None:
-                obs = ctl.observe(self.world)
-                seat.job = loop.run_in_executor(None, ctl.decide, obs)
 
     def _tick(self, loop: asyncio.AbstractEventLoop, late_s: float = 0.0) -> None:
         world = self.world
@@ -528,15 +506,13 @@ class Instance:
                     "beliefs": {
                         s.agent_id: _json_safe(s.controller.belief())
                         for s in self.seats.values()
-                        if s.role == "npc" and s.controller is not None and hasattr(s.controller, "belief")
+                        if s.role == "npc" and s.controller is not None
                     }
                     or None,
                 }
             )
         if world.done or tick >= self.config.max_ticks:
             self._end()
-        else:
-            self._plan_controllers(loop)
 
     async def _naive_send(self) -> None:
         out, self._naive_out = self._naive_out, []
@@ -668,8 +644,5 @@ class Instance:
         code, why = (1001, "server shutting down") if reason == "shutdown" else (1000, "episode over")
         for m in self._members():
             m.close_soon(code, why)
-        for seat in self.seats.values():
-            if seat.job is not None:
-                seat.job.cancel()
         self._started.set()
         self._finished.set()

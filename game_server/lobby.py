@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any
 
 from game_server import protocol
-from game_server.instance import ControllerFactory, Instance, InstanceConfig, JoinError, Member, Phase, Seat
+from game_server.controllers import SeatControllers
+from game_server.instance import Instance, InstanceConfig, JoinError, Member, Phase, Seat
 from game_server.seats import TickStats, add_stats
 
 __all__ = ["Lobby", "Placement"]
@@ -30,25 +31,25 @@ class Lobby:
     Args:
         config: settings shared by every instance.
         make_world: ``make_world(seed) -> World``.
-        factories: controller factories by seat kind (``npc``, ``scripted``).
+        controllers: who drives the seats no client holds (:class:`game_server.controllers.SeatControllers`).
         seed: the first instance's seed; instance *n* gets ``seed + n``.
         study: a :class:`game_server.study.StudyPlan`, or ``None``. With a study each
             person who joins gets a new instance set up for their next episode
-            (``study.setup(name) -> (config, make_world, factories, seed)``).
+            (``study.setup(name) -> (config, make_world, controllers, seed)``).
     """
 
     def __init__(
         self,
         config: InstanceConfig,
         make_world: Callable[[int], Any],
-        factories: Mapping[str, ControllerFactory],
+        controllers: SeatControllers,
         seed: int = 0,
         study: Any = None,
     ) -> None:
         self.study = study
         self.config = config
         self.make_world = make_world
-        self.factories = factories
+        self.controllers = controllers
         self.seed = seed
         self.instances: dict[str, Instance] = {}
         #: the tick statistics of the instances :meth:`prune` forgot, summed (``max_late_s``: the largest)
@@ -66,10 +67,10 @@ class Lobby:
         self.prune()
         n = next(self._counter)
         seed = self.seed + n - 1
-        config, make_world, factories = self.config, self.make_world, self.factories
+        config, make_world, controllers = self.config, self.make_world, self.controllers
         if self.study is not None:
-            config, make_world, factories, seed = self.study.setup(participant)
-        inst = Instance(f"i{n}", make_world(seed), seed, config, factories)
+            config, make_world, controllers, seed = self.study.setup(participant)
+        inst = Instance(f"i{n}", make_world(seed), seed, config, controllers)
         self.instances[inst.id] = inst
         inst.start_task()
         return inst

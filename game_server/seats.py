@@ -1,22 +1,27 @@
-"""Seats and what fills them: seat kinds, the instance settings, the member and
-controller shapes, and the small helpers the tick uses to read controllers.
+"""Seats and what fills them: seat kinds, the instance settings, the member shape,
+and the small helpers the tick uses to log what controllers did.
+
+The controller contract itself (:class:`~game_server.controllers.Controller`, its
+factory and :class:`~game_server.controllers.SeatControllers`) lives in
+:mod:`game_server.controllers`.
 
 Split from :mod:`game_server.instance` (which re-exports every name here).
 """
 
 from __future__ import annotations
 
-import asyncio
 import dataclasses
 import enum
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final, Protocol
 
+import numpy as np
+
+from game_server.controllers import Controller
+
 __all__ = [
     "DEFAULT_QUESTIONNAIRE",
-    "Controller",
-    "ControllerFactory",
     "InstanceConfig",
     "JoinError",
     "Member",
@@ -68,20 +73,6 @@ class Member(Protocol):
         """Close the connection after the queued frames are sent."""
         ...
 
-
-class Controller(Protocol):
-    """A local player (scripted or NPC).
-
-    A controller either has ``act(world) -> action`` (fast; called on the event loop)
-    or the split ``observe(world) -> obs`` (fast, on the loop), ``decide(obs) -> d``
-    (may be slow; run in a worker thread) and ``ground(world, d) -> action`` (fast, on
-    the loop). An action is an ``Action`` or one of :data:`protocol.ACTIONS`. It may
-    offer ``belief() -> dict | None``, logged each tick.
-    """
-
-
-#: ``factory(world, agent_id, seed) -> controller``.
-ControllerFactory = Callable[[Any, str, int], Any]
 
 #: Asked after every episode unless the scenario brings its own (``questionnaire`` attribute).
 DEFAULT_QUESTIONNAIRE: Final[tuple[dict[str, Any], ...]] = tuple(
@@ -144,15 +135,14 @@ class Seat:
     agent_id: str
     role: str
     kind: SeatKind
-    controller: Any = None
+    controller: Controller | None = None
+    rng: np.random.Generator | None = None  #: the controller's generator (``[seed, 7, seat index]``)
     member: Member | None = None
     token: str | None = None
     participant: str | None = None
     name: str = ""
     held_until: float | None = None
     action: str = "stay"
-    decision: Any = None
-    job: asyncio.Future[Any] | None = None
     answers: dict[str, int] = field(default_factory=dict)
     quest_sent: Any = None
     acted: bool = False
@@ -177,7 +167,6 @@ class TickStats:
     skipped: int = 0
     max_late_s: float = 0.0
     busy_s: float = 0.0
-    npc_waits: int = 0
 
 
 def add_stats(a: TickStats, b: TickStats) -> TickStats:
@@ -188,7 +177,6 @@ def add_stats(a: TickStats, b: TickStats) -> TickStats:
         skipped=a.skipped + b.skipped,
         max_late_s=max(a.max_late_s, b.max_late_s),
         busy_s=a.busy_s + b.busy_s,
-        npc_waits=a.npc_waits + b.npc_waits,
     )
 
 
@@ -211,11 +199,6 @@ def _json_safe(value: Any) -> Any:
     if hasattr(value, "tolist"):
         return value.tolist()
     return str(value)
-
-
-def _is_split(controller: Any) -> bool:
-    """The controller has the observe / decide (worker thread) / ground split."""
-    return all(callable(getattr(controller, m, None)) for m in ("observe", "decide", "ground"))
 
 
 def _action_name(action: Any) -> str:

@@ -31,7 +31,7 @@ import logging
 import signal
 import time
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from http import HTTPStatus
 from typing import Any, Final
@@ -43,7 +43,8 @@ from websockets.http11 import Request, Response
 from websockets.protocol import State
 
 from game_server import protocol
-from game_server.instance import ControllerFactory, Instance, InstanceConfig, JoinError, Phase, Seat
+from game_server.controllers import SeatControllers
+from game_server.instance import Instance, InstanceConfig, JoinError, Phase, Seat
 from game_server.lobby import Lobby
 from game_server.seats import add_stats
 
@@ -160,7 +161,6 @@ METRICS: Final = (
     ("ticks_skipped_total", "counter", "Ticks skipped because the schedule was more than a period behind."),
     ("tick_busy_seconds_total", "counter", "Event-loop time spent inside ticks."),
     ("tick_max_late_seconds", "gauge", "The latest start of any tick, after it was due."),
-    ("npc_waits_total", "counter", "Ticks at which an NPC's decision was not ready (its avatar stayed)."),
     ("states_dropped_total", "counter", "States not sent to a slow client (a newer one replaced them)."),
 )
 
@@ -325,7 +325,7 @@ class GameServer:
     Args:
         instance_config: settings for every instance.
         make_world: ``make_world(seed) -> World``.
-        factories: controller factories (``npc``, ``scripted``) given by the command layer.
+        controllers: who drives the seats no client holds, given by the command layer.
         config: network settings.
         seed: seed of the first instance.
     """
@@ -334,12 +334,12 @@ class GameServer:
         self,
         instance_config: InstanceConfig,
         make_world: Callable[[int], Any],
-        factories: Mapping[str, ControllerFactory],
+        controllers: SeatControllers,
         config: ServerConfig | None = None,
         seed: int = 0,
     ) -> None:
         self.config = config or ServerConfig()
-        self.lobby = Lobby(instance_config, make_world, factories, seed)
+        self.lobby = Lobby(instance_config, make_world, controllers, seed)
         self.server: Server | None = None
         self.clients: set[Client] = set()
         self.port: int = self.config.port
@@ -374,7 +374,6 @@ class GameServer:
             "ticks_skipped_total": stats.skipped,
             "tick_busy_seconds_total": stats.busy_s,
             "tick_max_late_seconds": stats.max_late_s,
-            "npc_waits_total": stats.npc_waits,
             "states_dropped_total": self._dropped_by_gone + sum(c.dropped_states for c in self.clients),
         }
 

@@ -39,7 +39,7 @@ Rules:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -47,6 +47,7 @@ from typing import Any, Final
 import numpy as np
 import yaml
 
+from game_server.controllers import SeatControllers
 from game_server.questionnaires import Instrument, InstrumentError, load_instrument, questionnaire_items
 
 __all__ = [
@@ -317,7 +318,7 @@ class StudyPlan:
         study: the study.
         base: the server's instance settings (log dir, tick rate, timeouts ...).
         make_world_for: ``overrides -> (scenario name, content hash, make_world(seed))``.
-        factories_for: ``condition -> controller factories`` (the command layer's, so
+        controllers_for: ``condition -> SeatControllers`` (the command layer's, so
             ``game_server`` never imports ``npc_agent``; per condition, since a policy
             NPC is compiled from that condition's scenario overrides).
     """
@@ -327,12 +328,12 @@ class StudyPlan:
         study: Study,
         base: Any,
         make_world_for: Any,
-        factories_for: Any,
+        controllers_for: Callable[[Condition], SeatControllers],
     ) -> None:
         self.study = study
         self.base = base
         self.make_world_for = make_world_for
-        self.factories_for = factories_for
+        self.controllers_for = controllers_for
         self.rows: dict[str, int] = {}
         self.played: dict[str, int] = {}
         self._cache: dict[tuple[tuple[str, str], ...], Any] = {}
@@ -385,7 +386,7 @@ class StudyPlan:
         """Settings for a new instance for ``participant``.
 
         Returns:
-            ``(InstanceConfig, make_world, factories, seed)``.
+            ``(InstanceConfig, make_world, controllers, seed)``.
 
         Raises:
             StudyError: if the participant has played every episode (or gave no name).
@@ -428,7 +429,7 @@ class StudyPlan:
             questionnaire=self.study.questionnaire if ep.questionnaire else (),
             study=self.study.to_welcome(consent=ep.index == 0),  # consent once per participant
         )
-        return config, make_world, self.factories_for(ep.condition), ep.seed
+        return config, make_world, self.controllers_for(ep.condition), ep.seed
 
 
 def describe_orders(study: Study, rows: int) -> list[Sequence[str]]:
@@ -438,7 +439,7 @@ def describe_orders(study: Study, rows: int) -> list[Sequence[str]]:
 
 def build_study_server(
     study_path: str | Path,
-    controller_factories: Any,
+    seat_controllers: Callable[..., SeatControllers],
     *,
     host: str = "127.0.0.1",
     port: int = 8765,
@@ -453,8 +454,8 @@ def build_study_server(
 
     Args:
         study_path: the study file.
-        controller_factories: ``controller_factories(npc, scenario=...) -> factories``
-            (``comity.commands.serve.controller_factories``).
+        seat_controllers: ``seat_controllers(npc, scenario=...) -> SeatControllers``
+            (``comity.commands.serve.seat_controllers``), called once per condition.
         host: interface to listen on.
         port: TCP port (0: any free one).
         log_dir: where session logs go.
@@ -472,8 +473,6 @@ def build_study_server(
         ScenarioError: if the scenario cannot be loaded with a condition's overrides.
         ValueError: for a scenario without a world or an unknown NPC kind.
     """
-    import inspect
-
     from game_server.instance import InstanceConfig, SeatKind
     from game_server.server import GameServer, ServerConfig
     from game_server.world import World
@@ -486,11 +485,9 @@ def build_study_server(
         raise ValueError(f"scenario {first.name!r} has no map/world section: it cannot be played")
     probe = World(first.world, study.seed)
     seats = {a: SeatKind.NPC for a in probe.agent_ids if probe.roles[a] == "npc"}
-    takes_scenario = "scenario" in inspect.signature(controller_factories).parameters
-    by_condition: dict[str, Any] = {}
+    by_condition: dict[str, SeatControllers] = {}
     for c in study.conditions:  # build (and compile) every condition's controllers before serving
-        sc = scenarios[c.id]
-        by_condition[c.id] = controller_factories(c.npc, scenario=sc) if takes_scenario else controller_factories(c.npc)
+        by_condition[c.id] = seat_controllers(c.npc, scenario=scenarios[c.id])
 
     def make_world_for(overrides: Mapping[str, str]) -> tuple[str, str, Any]:
         cond = next(c for c in study.conditions if dict(c.overrides) == dict(overrides))

@@ -31,12 +31,12 @@ from typing import Any
 
 import numpy as np
 
-from game_server.controllers import build_controller
+from game_server.controllers import ControllerContext
 from game_server.replay import trajectory_hash
 from game_server.world import World
-from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, prepare
+from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyController, prepare
+from npc_agent.factory import npc_controller
 from npc_agent.population import fill_seats
-from npc_agent.registry import register_plans
 from npc_agent.tracking import score_track
 
 __all__ = ["ArenaConfig", "BACKENDS", "episode_seed", "play_arena_episode", "prepare_plans", "run_arena"]
@@ -153,13 +153,14 @@ def play_arena_episode(
     Returns:
         ``{kind, index, seed, npc_success, people_success, joint_success, reward,
         episode_s, npc_goal_s, ticks_blocking, ticks_blocked, deadlock, reason,
-        intentions, profile, decisions, tracking}``.
+        intentions, profile, decisions, resyncs, tracking}`` (``resyncs``: the NPC's
+        belief updates resynchronised after an observation of zero probability).
     """
     spec = scenario.world
     npc_id = _npc_seat(spec)
     world = World(spec, seed)
-    register_plans(scenario, plans)  # the named controller finds these plans (also in a worker process)
-    npc = build_controller(kind if kind in KINDS else "reactive:" + kind.partition(":")[2], npc_id)
+    name = kind if kind in KINDS else "reactive:" + kind.partition(":")[2]
+    npc = npc_controller(name, ControllerContext(npc_id, scenario), plans)  # the plans prepared before any episode
     controllers = {npc_id: npc, **fill_seats(spec, [npc_id], default=players)}
     rng = np.random.default_rng([seed, 2])
     log = _open_log(log_dir, scenario, kind, index, seed, players, world) if log_dir else None
@@ -232,6 +233,7 @@ def play_arena_episode(
         "intentions": intentions,
         "profile": "+".join(intentions[k] for k in sorted(intentions)) or "-",
         "decisions": decisions,
+        "resyncs": npc.resyncs if isinstance(npc, PolicyController) else 0,
         "tracking": tracking,
     }
     if log is not None:

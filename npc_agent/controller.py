@@ -27,29 +27,26 @@ Kinds (:data:`KINDS`), all on the same scenario and the same reward:
 A person can take the NPC's seat through the client (``comity client`` with role
 npc), and a controller can run as its own process (:mod:`npc_agent.remote`). Every
 kind is also a name in :mod:`game_server.controllers`' registry (entry points,
-:mod:`npc_agent.registry`): ``parallel_env(..., scripted={"npc_0": "pogsmdp"})``.
+:mod:`npc_agent.factory`): ``parallel_env(..., scripted={"npc_0": "pogsmdp"})``;
+the factory gets the scenario the seat plays in its
+:class:`~game_server.controllers.ControllerContext`.
 
 Decision timing: the model's step is ``dt`` seconds and the world ticks ``tick_hz``
 times a second, so the controller decides every ``k = max(1, round(dt * tick_hz))``
 ticks. At a decision it reads the world's observation label (``observe_symbol``),
-updates its belief with the previous action and that observation, and looks the
-action up in the alpha vectors; between decisions it keeps executing the grounded
-action (:class:`npc_agent.grounding.MacroStep`). The first decision acts on the
-model's initial belief. An action that does nothing in the model where the NPC most
-likely is (its precondition false, or none of its effects' conditions true: ``back``
-while inside the lift) is carried out as standing still: the alpha vectors do not
-care which no-op they name, the grid does (``back`` = walk away from the cabin).
-Conversely, where the model moves the NPC by a timed event of its own (the bridge's
-``npc_crosses`` while it is on the bridge), a ``wait`` or no-op is carried out as the
-advance action (``go``): in the model the NPC gets across whatever it does, on the
-grid it has to walk. And where
-the NPC has no observation of its own position (the queue: ``join`` puts it in line
-in one model step, the walk there takes longer), a ``wait`` after an effectful action
-goes on carrying that action out (``join`` = walk to the end of the line, then move
-up with it) until the policy picks another effectful action.
-Per decision the work is one sparse mat-vec, one column product and one
-``(K, S) @ (S,)`` product; compiling and solving happen in
-:func:`prepare` before any episode (and are cached on disk, :mod:`npc_agent.cache`).
+updates its belief with the previous action and that observation through the
+planner's own filter (:class:`planner.belief.BeliefUpdater` with the ``"resync"``
+rule, the one ``comity simulate --on-zero resync`` uses; each resync is counted in
+:attr:`PolicyController.resyncs` and the decision record), and takes the action of
+the best alpha vector (:class:`planner.policy.AlphaVectorPolicy`); between decisions
+it keeps executing the grounded action (:class:`npc_agent.grounding.MacroStep`). The
+first decision acts on the model's initial belief. Which grid action a decision is
+carried out as follows the scenario's declared grounding options
+(``grounding.actions``: ``noop``, ``timed_by``, ``persist``;
+:class:`npc_agent.grounding.DecisionRules`): the controller itself knows no scenario.
+Per decision the work is one sparse mat-vec and one ``(K, S) @ (S,)`` product;
+compiling and solving happen in :func:`prepare` before any episode (and are cached
+on disk, :mod:`npc_agent.cache`).
 
 Why Perseus and not SARSOP by default: the controller picks, at every decision, the
 best alpha vector at whatever belief the *world* led it to. SARSOP's lower-bound
@@ -66,17 +63,21 @@ import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from game_server.world import Action, World
 from npc_agent.cache import PolicyCache, cache_key
-from npc_agent.grounding import MacroStep, ObservationIndex
+from npc_agent.grounding import DecisionRules, MacroStep, ObservationIndex, decision_rules
 from npc_agent.scripted import make_controller as make_scripted
+from planner.belief import BeliefUpdater
 from planner.compile import Compiled, compile_model
 from planner.errors import ModelError
 from planner.policy import AlphaVectorPolicy
+
+if TYPE_CHECKING:
+    from npc_agent.tracking import GoalTracker
 
 __all__ = [
     "KINDS",
@@ -85,8 +86,6 @@ __all__ = [
     "PlanOptions",
     "PolicyController",
     "ReactiveController",
-    "controller_factory",
-    "make_controller",
     "prepare",
     "solve_cached",
 ]
@@ -139,11 +138,8 @@ class Plan:
         options: the options used.
         hidden: per hidden variable, the state indices of each of its values
             (for the ``mdp`` conditioning).
-        active: ``(A, S)`` bool: where each action does something in the model (its
-            precondition holds and, if it has effects, one of their conditions).
-        progress: ``(S,)`` bool: where the NPC's own timed progress runs (see
-            :func:`_self_progress`), or ``None``.
-        advance: the action that carries that progress out on the grid, or ``None``.
+        rules: the scenario's declared grounding options over ``compiled``'s states
+            (which grid action a decision is carried out as); ``None``: none declared.
     """
 
     kind: str
@@ -154,9 +150,7 @@ class Plan:
     report: Mapping[str, Any]
     options: PlanOptions
     hidden: Mapping[str, tuple[np.ndarray, ...]] = field(default_factory=dict)
-    active: np.ndarray | None = None
-    progress: np.ndarray | None = None
-    advance: int | None = None
+    rules: DecisionRules | None = None
 
 
 def _progress_printer(prefix: str) -> Callable[[str], None]:
@@ -284,70 +278,6 @@ def _hidden_index(compiled: Compiled) -> dict[str, tuple[np.ndarray, ...]]:
     return out
 
 
-def _active(compiled: Compiled) -> np.ndarray | None:
-    """Where each action has an effect in the model: ``(A, S)`` bool (``None`` without the model)."""
-    from planner.pogsmdp_expr import evaluate
-
-    model = compiled.model
-    if model is None:
-        return None
-    x = compiled.pomdp.meta["state_values"]
-    S = x.shape[0]
-    out = np.ones((len(model.actions), S), dtype=bool)
-    for i, act in enumerate(model.actions):
-        m = np.asarray(evaluate(act.precondition, x), dtype=bool) & np.ones(S, dtype=bool)
-        if act.effects:
-            any_case = np.zeros(S, dtype=bool)
-            for eff in act.effects:
-                any_case |= np.asarray(evaluate(eff.when, x), dtype=bool)
-            m &= any_case
-        out[i] = m
-    return out
-
-
-def _self_progress(compiled: Compiled) -> tuple[np.ndarray | None, int | None]:
-    """The NPC's own timed progress: where it runs, and the action that carries it out on the grid.
-
-    An environment event (no ``agent``) that sets a variable the NPC's goal reads is the
-    NPC's own progress as the model times it (the bridge's ``npc_crosses``): in the
-    model it happens whatever the NPC does, on the grid the NPC has to walk. Returns
-    ``(enabled (S,) bool, advance action index)``: the advance action is the first
-    action with effects and no precondition that sets one of those variables (``go``).
-    ``(None, None)`` if there is none (the elevator: no such event; the queue: its
-    ``serve`` sets the NPC's variable but ``join`` and ``cut`` have preconditions, so
-    the queue relies on the no-self-observation rule instead).
-    """
-    from planner.pogsmdp_expr import Const, evaluate, variables_of
-
-    model = compiled.model
-    if model is None:
-        return None, None
-    npc = next((a for a in model.agents if a.kind == "npc" and a.goal is not None), None)
-    if npc is None:
-        return None, None
-    goal_vars = variables_of(npc.goal)
-
-    def sets(effects: Any) -> set[int]:
-        return {v for e in effects for o in e.outcomes for v, _ in o.assign}
-
-    events = [e for e in model.events if e.agent is None and sets(e.effects) & goal_vars]
-    advance = next(
-        (
-            i
-            for i, a in enumerate(model.actions)
-            if a.effects and isinstance(a.precondition, Const) and a.precondition.value and sets(a.effects) & goal_vars
-        ),
-        None,
-    )
-    if not events or advance is None:
-        return None, None
-    x = compiled.pomdp.meta["state_values"]
-    on = np.zeros(x.shape[0], dtype=bool)
-    for e in events:
-        on |= np.asarray(evaluate(e.enabled, x), dtype=bool)
-    return on, advance
-
-
 def prepare(
     kind: str,
     scenario: Any,
@@ -370,8 +300,9 @@ def prepare(
 
     Raises:
         ValueError: if ``kind`` is not a policy kind.
-        planner.errors.ModelError: if compiling or solving fails, or the ``mdp``
-            compilation's states do not line up with the hidden-intent one.
+        planner.errors.ModelError: if compiling or solving fails, the ``mdp``
+            compilation's states do not line up with the hidden-intent one, or a
+            grounding option names an event the model does not have.
     """
     if kind not in POLICY_KINDS:
         raise ValueError(f"unknown policy controller {kind!r} (one of: {', '.join(POLICY_KINDS)})")
@@ -397,6 +328,7 @@ def prepare(
         "solve": srep,
         "prepare_seconds": time.perf_counter() - t0,
     }
+    grounding = scenario.world.grounding.actions if scenario.world is not None else None
     return Plan(
         kind,
         scenario.name,
@@ -406,8 +338,7 @@ def prepare(
         report,
         options,
         _hidden_index(compiled),
-        _active(compiled),
-        *_self_progress(compiled),
+        decision_rules(compiled, grounding),
     )
 
 
@@ -419,6 +350,12 @@ class PolicyController:
         agent_id: the NPC's seat.
         tracker: also run a goal tracker (:mod:`npc_agent.tracking`) and log its
             posterior in ``last_decision["goals"]``.
+
+    Attributes:
+        resyncs: this episode's belief updates that hit an observation of zero
+            probability and were resynchronised (the ``"resync"`` rule of
+            :mod:`planner.belief`); also in every decision record.
+        decisions: this episode's decisions so far.
     """
 
     def __init__(self, plan: Plan, agent_id: str, *, tracker: bool = True) -> None:
@@ -427,8 +364,7 @@ class PolicyController:
         self.kind = plan.kind
         pomdp = plan.compiled.pomdp
         self._pomdp = pomdp
-        self._TT = tuple(t.T.tocsr() for t in pomdp.T)  # predicted = TT[a] @ b
-        self._M: dict[tuple[int, int], Any] = {}
+        self.updater = BeliefUpdater(pomdp, on_zero="resync")
         self._obs = ObservationIndex(pomdp.observations)
         self._actions = tuple(pomdp.actions)
         self._use_tracker = tracker
@@ -436,6 +372,7 @@ class PolicyController:
         self.belief_vector: np.ndarray = pomdp.initial.copy()
         self.last_decision: dict[str, Any] | None = None
         self.decisions = 0
+        self.resyncs = 0
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self, world: World) -> None:
@@ -447,59 +384,35 @@ class PolicyController:
         self._last_action: int | None = None
         self._next = world.tick
         self._macro = MacroStep(world, self.agent_id, courtesy=self.plan.options.courtesy)
-        from npc_agent.grounding import self_signature
-
-        self._blind = not self_signature(world, world.agent(self.agent_id).index)
-        self._sticky: str | None = None
+        self._carried: str | None = None
         self.last_decision = None
         self.decisions = 0
-        self.tracker = None
+        self.resyncs = 0
+        self.tracker: GoalTracker | None = None
         if self._use_tracker:
             from npc_agent.tracking import GoalTracker
 
             self.tracker = GoalTracker(world, observer=self.agent_id)
 
-    def _matrix(self, a: int, o: int) -> Any:
-        """``diag(O[a][:, o]) @ T[a]^T`` as CSR (cached): the unnormalised posterior is ``M @ b``."""
-        m = self._M.get((a, o))
-        if m is None:
-            import scipy.sparse as sp
-
-            tt = self._TT[a]
-            col = self._pomdp.O[a][:, [o]].toarray().reshape(-1)
-            m = sp.csr_array(sp.diags_array(col) @ tt)
-            m.eliminate_zeros()
-            self._M[(a, o)] = m
-        return m
-
     def update(self, belief: np.ndarray, action: int, label: str) -> tuple[np.ndarray, str]:
-        """One belief update with the world's observation label.
+        """One belief update with the world's observation label (:class:`planner.belief.BeliefUpdater`).
 
         Returns:
             ``(posterior, how)``: ``how`` is ``"update"``; ``"unknown"`` (a label the
             model does not have: prediction only); ``"resync"`` (probability zero after
             this belief: the world did something the model's timing rules out, such as
-            crossing the bridge a step early; the prediction is mixed with a small
-            uniform part, ``1e-3``, before conditioning, so the belief moves to the
-            states that agree with what it sees — its own position above all — instead
-            of staying where the model expected it); or ``"impossible"`` (no state
-            gives the label after the action: prediction only).
+            crossing the bridge a step early; the updater's ``"resync"`` rule moves the
+            belief to the states that agree with what it sees — its own position above
+            all — instead of staying where the model expected it); or ``"impossible"``
+            (no state gives the label after the action: prediction only).
         """
         o = self._obs(label)
-        if o is not None:
-            post = self._matrix(action, o) @ belief
-            z = post.sum()
-            if z > 0:
-                return post / z, "update"
-        pred = self._TT[action] @ belief
         if o is None:
-            return pred, "unknown"
-        col = self._pomdp.O[action][:, [o]].toarray().reshape(-1)
-        post = col * (pred + 1e-3 / pred.shape[0])
-        z = post.sum()
-        if z > 0:
-            return post / z, "resync"
-        return pred, "impossible"
+            return self.updater.predict(belief, action), "unknown"
+        r = self.updater.update_flagged(belief, action, o)
+        if not r.zero_probability:
+            return r.belief, "update"
+        return r.belief, "resync" if r.resynced else "impossible"
 
     def choose(self, belief: np.ndarray) -> tuple[int, float]:
         """The policy's action and value at ``belief`` (for ``mdp``: at the conditioned belief)."""
@@ -514,31 +427,26 @@ class PolicyController:
                         b[g] = 0.0
             z = b.sum()
             b = b / z if z > 0 else belief
-        vals = self.plan.policy.alphas @ b
-        j = int(np.argmax(vals))
-        return int(self.plan.policy.alpha_actions[j]), float(vals[j])
+        policy = self.plan.policy
+        return policy.action(b), policy.value(b)
 
     def decide(self, world: World) -> dict[str, Any]:
-        """Make one decision now: observe, update, choose (also records ``last_decision``)."""
+        """Make one decision now: observe, update, choose, ground (also records ``last_decision``)."""
         label = world.observe_symbol(self.agent_id)
         how = "initial"
         if self._last_action is not None:
             self.belief_vector, how = self.update(self.belief_vector, self._last_action, label)
+            if how == "resync":
+                self.resyncs += 1
         a, value = self.choose(self.belief_vector)
         self._last_action = a
         self.decisions += 1
-        act = self.plan.active
-        b = self.belief_vector
-        noop = act is not None and float(b[act[a]].sum()) < 0.5
-        grounded: str | None = None if noop else self._actions[a]
-        prog, adv = self.plan.progress, self.plan.advance
-        idle = noop or (act is not None and not self.plan.compiled.model.actions[a].effects)
-        if prog is not None and adv is not None and idle and float(b[prog].sum()) >= 0.5:
-            grounded = self._actions[adv]  # the model's clock moves the NPC: walk
-        elif idle and self._blind and self._sticky is not None:
-            grounded = self._sticky  # no self-observation: finish what was started (join: keep in line)
-        if not idle:
-            self._sticky = grounded
+        rules = self.plan.rules
+        if rules is None:
+            grounded, noop = self._actions[a], False
+        else:
+            g = rules.ground(a, self.belief_vector, self._carried)
+            grounded, noop, self._carried = g.action, g.noop, g.persist
         marg = self.plan.compiled.marginals(self.belief_vector)
         hidden = {v: marg[v] for v in self.plan.hidden} if self.plan.hidden else {}
         self.last_decision = {
@@ -546,6 +454,7 @@ class PolicyController:
             "kind": self.kind,
             "observation": label,
             "update": how,
+            "resyncs": self.resyncs,
             "action": self._actions[a],
             "noop": noop,
             "grounded": grounded,
@@ -555,12 +464,12 @@ class PolicyController:
         }
         return self.last_decision
 
-    def act(self, world: World, rng: np.random.Generator | None = None) -> Action:
+    def act(self, world: World, rng: np.random.Generator) -> Action:
         """The move for this tick (decides every ``k`` ticks).
 
         Args:
             world: the world (read only).
-            rng: unused (the policy is deterministic); accepted for the controller interface.
+            rng: unused (the policy is deterministic); part of the controller contract.
         """
         if world is not self._world:
             self.reset(world)
@@ -616,59 +525,3 @@ class ReactiveController:
     def belief(self) -> dict[str, Any] | None:
         """The last tick's record (goal posterior) for the session log."""
         return self.last_decision
-
-
-def make_controller(kind: str, agent_id: str, plans: Mapping[str, Plan] | None = None) -> Any:
-    """A controller of ``kind`` for seat ``agent_id``.
-
-    Args:
-        kind: one of :data:`KINDS` (or a scripted preset ``scripted:NAME`` for the NPC seat).
-        agent_id: the seat.
-        plans: prepared plans by kind; a policy kind without one gets a
-            :class:`npc_agent.registry.NamedController`, which finds the plan registered
-            for the world's scenario at its first tick, or prepares it then.
-
-    Raises:
-        ValueError: if ``kind`` is unknown.
-    """
-    if kind == "reactive":
-        return ReactiveController(agent_id)
-    if kind.startswith("scripted:"):
-        return ReactiveController(agent_id, kind)
-    if kind in POLICY_KINDS:
-        if plans is None or kind not in plans:
-            from npc_agent.registry import NamedController
-
-            return NamedController(kind, agent_id)  # finds (or prepares) its plan at the first world
-        return PolicyController(plans[kind], agent_id)
-    raise ValueError(f"unknown NPC controller {kind!r} (one of: {', '.join(KINDS)})")
-
-
-def controller_factory(
-    kind: str, scenario: Any, options: PlanOptions = PlanOptions(), *, cache: PolicyCache | None = None
-) -> Callable[[str], Any]:
-    """Prepare ``kind`` now (compile and solve, cached) and return ``make(agent_id)``.
-
-    This is the server's hook: the slow part runs before the server starts, and each
-    episode gets a fresh controller at once. The plan is registered for the
-    scenario's worlds (:func:`npc_agent.registry.register_plans`) and ``make`` builds
-    the controller by name through :mod:`game_server.controllers`' registry.
-
-    Raises:
-        ValueError: if ``kind`` is unknown.
-        planner.errors.ModelError: if compiling or solving fails.
-    """
-    if kind not in KINDS and not kind.startswith("scripted:"):
-        raise ValueError(f"unknown NPC controller {kind!r} (one of: {', '.join(KINDS)})")
-    if kind not in KINDS:
-        return lambda agent_id: make_controller(kind, agent_id)
-    from game_server.controllers import build_controller
-    from npc_agent.registry import register_plans
-
-    if kind in POLICY_KINDS:
-        register_plans(scenario, {kind: prepare(kind, scenario, options, cache=cache)})
-    else:
-        from npc_agent.registry import register_scenario
-
-        register_scenario(scenario)
-    return lambda agent_id: build_controller(kind, agent_id)  # by name, through the one registry

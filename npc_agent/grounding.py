@@ -8,6 +8,11 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
   compiled model never produces (for example an ``intent=...`` part the observable
   compilation adds, or a combination the model rules out) maps to ``None``, and the
   controller then predicts without conditioning on it.
+* :class:`DecisionRules` — the scenario's declared grounding options
+  (``grounding.actions``: ``noop``, ``timed_by``, ``persist``; see
+  :mod:`scenarios.world_grounding` and ``docs/scenarios.md``) over a compiled model's
+  states: which abstract action a policy decision is carried out as. The generic
+  controller knows no scenario; every special case is declared in the file.
 * :class:`MacroStep` — how one abstract action is carried out over the ``k`` world
   ticks of one model step (``k = dt * tick_hz``). Every tick it re-grounds the action
   (``move`` = one step along a shortest path from where the NPC now stands). Once
@@ -37,12 +42,21 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from game_server.world import Action, World
 from game_server.world.maps import UNREACHABLE
+from planner.errors import ModelError
 
-__all__ = ["MacroStep", "ObservationIndex", "self_signature"]
+if TYPE_CHECKING:
+    from planner.compile import Compiled
+    from scenarios.world_grounding import ActionGrounding
+
+__all__ = ["DecisionRules", "Grounded", "MacroStep", "ObservationIndex", "decision_rules", "self_signature"]
 
 _MOVES = (Action.NORTH, Action.SOUTH, Action.EAST, Action.WEST)
 
@@ -61,6 +75,131 @@ class ObservationIndex:
     def __call__(self, label: str) -> int | None:
         """The index of ``label``, or ``None`` if the model has no such observation."""
         return self._index.get(label)
+
+
+@dataclass(frozen=True, slots=True)
+class Grounded:
+    """How one policy decision is carried out.
+
+    Attributes:
+        action: the abstract action to carry out on the grid (``None``: stand still).
+        noop: the model says the decided action does nothing here and its ``noop: stay``
+            option made the NPC stand still (or walk a ``timed_by`` action instead).
+        persist: what a later idle decision carries on (``None``: nothing).
+    """
+
+    action: str | None
+    noop: bool
+    persist: str | None
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class DecisionRules:
+    """The declared grounding options of a scenario's actions, over a compiled model's states.
+
+    Built by :func:`decision_rules`; applied by :meth:`ground` at every decision.
+
+    Attributes:
+        names: the model's action names, in index order.
+        active: ``(A, S)`` bool: where each action does something in the model (its
+            precondition holds and, if it has effects, one of their conditions);
+            ``None`` without a POGSMDP model (a ``.pomdp`` file): no action is a no-op.
+        effectless: per action, ``True`` if it has no effects in the model (a ``wait``).
+        noop_stay: per action, its ``noop: stay`` option.
+        persist: per action, its ``persist`` option.
+        timed: ``(action index, (S,) bool)`` per action with ``timed_by``: where one of
+            its events is enabled.
+    """
+
+    names: tuple[str, ...]
+    active: np.ndarray | None
+    effectless: tuple[bool, ...]
+    noop_stay: tuple[bool, ...]
+    persist: tuple[bool, ...]
+    timed: tuple[tuple[int, np.ndarray], ...] = ()
+
+    def ground(self, action: int, belief: np.ndarray, carried: str | None) -> Grounded:
+        """The abstract action that decision ``action`` at ``belief`` is carried out as.
+
+        In order: a ``noop: stay`` action that does nothing where the belief has more
+        than half its mass is a no-op (stand still); an *idle* decision (a no-op, or an
+        action without effects) becomes the first ``timed_by`` action whose events are
+        enabled with belief at least one half, else goes on with ``carried`` (the last
+        ``persist`` action). A decision that is not idle sets what is carried on: itself
+        if it has ``persist``, else nothing.
+
+        Args:
+            action: the decided action's index.
+            belief: the belief it was decided at, ``(S,)``.
+            carried: what the last decisions carry on (from the previous :class:`Grounded`).
+
+        Returns:
+            The :class:`Grounded` decision.
+        """
+        act = self.active
+        noop = act is not None and self.noop_stay[action] and float(belief[act[action]].sum()) < 0.5
+        grounded: str | None = None if noop else self.names[action]
+        idle = noop or (act is not None and self.effectless[action])
+        if idle:
+            timed = next((i for i, on in self.timed if float(belief[on].sum()) >= 0.5), None)
+            if timed is not None:
+                grounded = self.names[timed]  # the model's clock moves the NPC: walk
+            elif carried is not None:
+                grounded = carried  # no self-observation: finish what was started
+            return Grounded(grounded, noop, carried)
+        return Grounded(grounded, noop, grounded if self.persist[action] else None)
+
+
+def decision_rules(compiled: Compiled, actions: Mapping[str, ActionGrounding] | None) -> DecisionRules:
+    """The declared options of ``actions`` (a scenario's ``grounding.actions``) over ``compiled``'s states.
+
+    Args:
+        compiled: the compiled model the NPC's belief lives in.
+        actions: the world grounding of each model action (``None``: no world; no options).
+
+    Returns:
+        The rules.
+
+    Raises:
+        ModelError: if a ``timed_by`` names an event the compiled model does not have.
+    """
+    from planner.pogsmdp_expr import evaluate
+
+    names = tuple(compiled.pomdp.actions)
+    A = len(names)
+    opts = [None if actions is None else actions.get(n) for n in names]
+    noop_stay = tuple(o is not None and o.noop == "stay" for o in opts)
+    persist = tuple(o is not None and o.persist for o in opts)
+    model = compiled.model
+    if model is None:
+        return DecisionRules(names, None, (False,) * A, noop_stay, persist)
+    x = compiled.pomdp.meta["state_values"]
+    S = x.shape[0]
+    active = np.ones((A, S), dtype=bool)
+    for i, act in enumerate(model.actions):
+        m = np.asarray(evaluate(act.precondition, x), dtype=bool) & np.ones(S, dtype=bool)
+        if act.effects:
+            any_case = np.zeros(S, dtype=bool)
+            for eff in act.effects:
+                any_case |= np.asarray(evaluate(eff.when, x), dtype=bool)
+            m &= any_case
+        active[i] = m
+    events = {e.name: e for e in model.events}
+    timed: list[tuple[int, np.ndarray]] = []
+    for i, o in enumerate(opts):
+        if o is None or not o.timed_by:
+            continue
+        on = np.zeros(S, dtype=bool)
+        for name in o.timed_by:
+            if name not in events:
+                raise ModelError(
+                    f"grounding of action {names[i]!r}: timed_by {name!r} is not an event of the model "
+                    f"(events: {', '.join(events)})"
+                )
+            on |= np.asarray(evaluate(events[name].enabled, x), dtype=bool) & np.ones(S, dtype=bool)
+        timed.append((i, on))
+    effectless = tuple(not a.effects for a in model.actions)
+    return DecisionRules(names, active, effectless, noop_stay, persist, tuple(timed))
 
 
 def self_signature(world: World, me: int) -> tuple[str, ...]:

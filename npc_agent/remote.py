@@ -26,12 +26,17 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from game_server import protocol
+from game_server.controllers import Controller
 from game_server.world import World
+
+if TYPE_CHECKING:
+    from scenarios.loader import Scenario
+    from scenarios.world_spec import WorldSpec
 
 __all__ = ["RemoteNPC", "ShadowWorld"]
 
@@ -48,7 +53,7 @@ class ShadowWorld:
         game_server.world.WorldError: if the spec cannot be built.
     """
 
-    def __init__(self, spec: Any, seed: int, me: str) -> None:
+    def __init__(self, spec: WorldSpec, seed: int, me: str) -> None:
         self.world = World(spec, seed)
         self.me = me
         self._index = self.world._index
@@ -98,15 +103,22 @@ class RemoteNPC:
         url: ``ws://HOST:PORT``.
         scenario: the loaded scenario (the server's scenario; its name is checked
             against the ``welcome``).
-        controller: an NPC controller (``act(world, rng)``), e.g. from
-            :func:`npc_agent.controller.make_controller`.
+        controller: an NPC controller (:class:`game_server.controllers.Controller`),
+            e.g. from :func:`game_server.controllers.build_controller`.
         name: the display name in ``hello``.
         seed: seed of the shadow world's observation noise and the controller's generator.
         timeout: seconds to wait for the welcome.
     """
 
     def __init__(
-        self, url: str, scenario: Any, controller: Any, *, name: str = "NPC", seed: int = 0, timeout: float = 10.0
+        self,
+        url: str,
+        scenario: Scenario,
+        controller: Controller,
+        *,
+        name: str = "NPC",
+        seed: int = 0,
+        timeout: float = 10.0,
     ) -> None:
         self.url = url
         self.scenario = scenario

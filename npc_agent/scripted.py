@@ -67,6 +67,7 @@ from typing import Any
 
 import numpy as np
 
+from game_server.controllers import ControllerContext
 from game_server.world.maps import UNREACHABLE, Action
 from game_server.world.objects import draw_seconds, ticks_for
 from game_server.world.world import World
@@ -76,6 +77,7 @@ __all__ = [
     "PRESETS",
     "ScriptedParams",
     "ScriptedPlayer",
+    "controller_factory",
     "make_controller",
 ]
 
@@ -172,6 +174,10 @@ class ScriptedPlayer:
         """Ticks this episode's hesitation lasts: its ``hesitation`` and ``extra_hesitation`` draws
         (0 before the first :meth:`act`)."""
         return getattr(self, "_hesitate", 0)
+
+    def belief(self) -> None:
+        """Nothing to log: a scripted player has no belief (the controller contract's ``belief``)."""
+        return None
 
     def act(self, world: World, rng: np.random.Generator) -> Action:
         """The move for this tick.
@@ -452,3 +458,12 @@ def make_controller(name: str, agent_id: str, **overrides: Any) -> ScriptedPlaye
     except TypeError as e:
         raise ValueError(f"bad scripted parameter: {e}") from None
     return ScriptedPlayer(agent_id, params, convention)
+
+
+def controller_factory(name: str, context: ControllerContext) -> ScriptedPlayer:
+    """The ``comity.controllers`` entry point factory of ``scripted[:PRESET]`` (see :func:`make_controller`).
+
+    Raises:
+        ValueError: if the preset is unknown.
+    """
+    return make_controller(name, context.seat)

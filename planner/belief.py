@@ -16,9 +16,17 @@ says it cannot happen) is handled by the ``on_zero`` rule:
 * ``"raise"`` (default): raise :class:`~planner.errors.ZeroProbabilityObservation`
   naming the offending batch rows; never return NaN;
 * ``"keep"``: keep the prior belief for those rows;
-* ``"reset"``: restart those rows from the model's initial belief.
+* ``"reset"``: restart those rows from the model's initial belief;
+* ``"resync"``: mix the prediction ``b @ T[a]`` with a small uniform part
+  (``resync_mix / S`` per state, ``1e-3`` by default) before conditioning on the
+  observation, so the belief moves to the states that agree with what was seen
+  instead of staying where the model expected it. This is the live NPC's rule: the
+  world did something the model's timing rules out (the player crossed the bridge a
+  step early) and the NPC must follow what it sees, its own position above all. If
+  no state at all gives the observation after the action, the row is the prediction.
 
-The ``*_flagged`` methods return which rows hit that case.
+The ``*_flagged`` methods return which rows hit that case (and, for ``"resync"``,
+which of them were resynchronised rather than left at the prediction).
 """
 
 from __future__ import annotations
@@ -32,11 +40,13 @@ import scipy.sparse as sp
 from planner.errors import ModelError, ZeroProbabilityObservation
 from planner.pomdp import POMDP
 
-__all__ = ["BatchBeliefUpdate", "BeliefUpdate", "BeliefUpdater", "OnZero"]
+__all__ = ["RESYNC_MIX", "BatchBeliefUpdate", "BeliefUpdate", "BeliefUpdater", "OnZero"]
 
 #: What to do with an observation of zero probability.
-OnZero = Literal["raise", "keep", "reset"]
-_ON_ZERO = ("raise", "keep", "reset")
+OnZero = Literal["raise", "keep", "reset", "resync"]
+_ON_ZERO = ("raise", "keep", "reset", "resync")
+#: The uniform mass mixed into the prediction by the ``"resync"`` rule (spread over all states).
+RESYNC_MIX = 1e-3
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,11 +56,15 @@ class BeliefUpdate:
     Attributes:
         belief: the new belief, shape ``(S,)``.
         zero_probability: ``True`` if the observation was impossible under the model
-            and ``belief`` is the kept prior or the reset initial belief.
+            and ``belief`` is the kept prior, the reset initial belief, or (``"resync"``)
+            the resynchronised belief or the prediction.
+        resynced: ``True`` if the ``"resync"`` rule moved the belief to states that
+            give the observation (``False`` where no state gives it: the prediction).
     """
 
     belief: np.ndarray
     zero_probability: bool
+    resynced: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,11 +74,15 @@ class BatchBeliefUpdate:
     Attributes:
         beliefs: the new beliefs, shape ``(N, S)``.
         zero_rows: boolean mask of shape ``(N,)``; ``True`` where the observation was
-            impossible and the row holds the kept prior or the initial belief.
+            impossible and the row holds the kept prior, the initial belief or (``"resync"``)
+            the resynchronised belief or the prediction.
+        resynced_rows: boolean mask ``(N,)``; ``True`` where the ``"resync"`` rule moved the
+            row to states that give the observation (``None`` unless the rule was ``"resync"``).
     """
 
     beliefs: np.ndarray
     zero_rows: np.ndarray
+    resynced_rows: np.ndarray | None = None
 
 
 class BeliefUpdater:
@@ -74,14 +92,19 @@ class BeliefUpdater:
         pomdp: the model whose ``T``, ``O`` and ``initial`` define the filter.
         on_zero: default rule for zero-probability observations (see the module
             docstring); each call may override it.
+        resync_mix: the uniform mass the ``"resync"`` rule mixes into the prediction.
 
     Raises:
-        ModelError: if ``on_zero`` is not one of ``"raise"``, ``"keep"``, ``"reset"``.
+        ModelError: if ``on_zero`` is not one of ``"raise"``, ``"keep"``, ``"reset"``,
+            ``"resync"``, or ``resync_mix`` is not positive.
     """
 
-    def __init__(self, pomdp: POMDP, on_zero: OnZero = "raise") -> None:
+    def __init__(self, pomdp: POMDP, on_zero: OnZero = "raise", *, resync_mix: float = RESYNC_MIX) -> None:
+        if not resync_mix > 0:
+            raise ModelError(f"resync_mix must be positive, got {resync_mix!r}")
         self.pomdp = pomdp
         self.on_zero: OnZero = _check_on_zero(on_zero)
+        self.resync_mix = float(resync_mix)
         self._S = pomdp.n_states
         self._A = pomdp.n_actions
         self._Z = pomdp.n_observations
@@ -244,7 +267,20 @@ class BeliefUpdater:
             return BeliefUpdate(new / total, False)
         if rule == "raise":
             raise ZeroProbabilityObservation(a, o, [0], self._detail(a, o))
+        if rule == "resync":
+            post, ok = self._resync(b, a, o)
+            return BeliefUpdate(post, True, ok)
         return BeliefUpdate(b.copy() if rule == "keep" else self.initial, True)
+
+    def _resync(self, b: np.ndarray, a: int, o: int) -> tuple[np.ndarray, bool]:
+        """The ``"resync"`` rule for one belief: ``(posterior, True)``, or ``(prediction, False)``."""
+        pred = self._TT[a] @ b
+        col = self._Ocsc[a][:, [o]].toarray().reshape(-1)
+        post = col * (pred + self.resync_mix / pred.shape[0])
+        z = post.sum()
+        if z > 0:
+            return post / z, True
+        return pred, False
 
     # ------------------------------------------------------------------ batched updates
     def update_batch(
@@ -327,9 +363,15 @@ class BeliefUpdater:
                 a0, o0 = int(acts[bad[0]]), int(obs[bad[0]])
                 raise ZeroProbabilityObservation(a0, o0, bad.tolist(), self._detail(a0, o0))
             totals[bad] = 1.0
+            if rule == "resync":
+                resynced = np.zeros(n, dtype=bool)
+                for i in bad.tolist():
+                    out[i], resynced[i] = self._resync(B[i], int(acts[i]), int(obs[i]))
+                out[~zero] /= totals[~zero, None]
+                return BatchBeliefUpdate(out, zero, resynced)
             out[bad] = B[bad] if rule == "keep" else self.pomdp.initial
         out /= totals[:, None]
-        return BatchBeliefUpdate(out, zero)
+        return BatchBeliefUpdate(out, zero, np.zeros(n, dtype=bool) if rule == "resync" else None)
 
     def _detail(self, a: int, o: int) -> str:
         m = self.pomdp

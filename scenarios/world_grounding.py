@@ -14,11 +14,26 @@ Parsed by :func:`parse_grounding` (called from :func:`scenarios.world_spec.parse
             - {symbol: ps}
           noise: [{among: [px, ps], p: noise}]   # p: a number or a model parameter's name
       actions:                         # stay | interact | north.. | {toward|away: REGION} | {queue_end: {line, front}}
-        move: {toward: cabin}
-        wait: stay
+        move: {toward: cabin, noop: stay}   # ... plus the options below, in the mapping form
+        wait: stay                          # {do: stay} is the mapping form of a plain kind
 
 A single channel may be written without its name (``observations: {rules, noise}``).
 Channels and their symbols are checked against ``model.observations`` when the file has a model.
+
+Options of an action (how a policy NPC carries the model's decision out on the grid;
+see ``docs/scenarios.md``, "Grounding options"):
+
+* ``noop: stay`` — where the NPC's belief puts less than half its mass on states in
+  which the action does something in the model (its precondition holds and, if it has
+  effects, one of their conditions), stand still instead (default ``act``: carry it out).
+* ``timed_by: EVENT`` (or a list) — the model moves the NPC by this timed event
+  whatever it does (the bridge's ``npc_crosses``); on the grid it has to walk: while
+  the belief puts at least half its mass where the event is enabled, an idle decision
+  (an action without effects, or a no-op) is carried out as this action.
+* ``persist: true`` — the NPC does not observe its own progress through this action
+  (the queue's ``join``: in line in one model step, a longer walk on the grid): an idle
+  decision after it goes on carrying it out until the policy picks another action that
+  does something.
 """
 
 from __future__ import annotations
@@ -34,6 +49,7 @@ __all__ = [
     "ActionGrounding",
     "FEATURE_KINDS",
     "FeatureSpec",
+    "NOOP_RULES",
     "GroundingSpec",
     "NoiseGroup",
     "ObservationChannel",
@@ -55,6 +71,10 @@ FEATURE_KINDS: dict[str, str] = {
     "moves_in": "how many of the last `ticks` ticks (at most 8) the agent moved in: its pace",
 }
 _DIRECTIONS = ("north", "south", "east", "west")
+_KIND_KEYS = ("do", "toward", "away", "queue_end")
+_OPTION_KEYS = ("noop", "timed_by", "persist")
+#: What ``noop:`` may say.
+NOOP_RULES = ("act", "stay")
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,13 +120,27 @@ class ObservationChannel:
 class ActionGrounding:
     """Grid behaviour of an abstract action: ``stay``, ``interact``, a direction, ``toward``/``away``
     a region, or ``queue_end`` (walk to the end of the line ``region`` whose front is ``front``,
-    then move up when the place ahead frees)."""
+    then move up when the place ahead frees); with the options of the module docstring.
+
+    Attributes:
+        name: the model's action name.
+        kind: ``stay``, ``interact``, ``direction``, ``toward``, ``away`` or ``queue_end``.
+        region: the region of ``toward``/``away`` (the line of ``queue_end``).
+        direction: the direction of ``direction``.
+        front: the front region of ``queue_end``.
+        noop: ``act`` or ``stay`` (what to do where the model says the action does nothing).
+        timed_by: model events that move the NPC on their own; this action walks them.
+        persist: an idle decision after this action goes on carrying it out.
+    """
 
     name: str
     kind: str
     region: str | None = None
     direction: str | None = None
     front: str | None = None
+    noop: str = "act"
+    timed_by: tuple[str, ...] = ()
+    persist: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -277,6 +311,60 @@ def _check_model_observations(
     return sorted(channels, key=lambda c: order.index(c.name) if c.name in model else 0)
 
 
+def _parse_action(
+    p: Any, mp: MapSpec, name: str, a: Any, pp: tuple, events: Mapping[str, Any] | None
+) -> ActionGrounding:
+    """One entry of ``grounding.actions``: a plain kind, or a mapping of one kind key and options."""
+    from scenarios.world_spec import _region, _show
+
+    bad = (
+        "an action grounds to stay, interact, a direction, {toward|away: REGION} or "
+        f"{{queue_end: {{line, front}}}} (with options {', '.join(_OPTION_KEYS)} in the mapping form), got {_show(a)}"
+    )
+    options: dict[str, Any] = {}
+    if isinstance(a, dict):
+        p.keys(a, pp, _KIND_KEYS + _OPTION_KEYS)
+        kinds = [k for k in _KIND_KEYS if k in a]
+        if len(kinds) != 1:
+            raise p.err(pp, f"an action's mapping needs exactly one of {', '.join(_KIND_KEYS)}; got {_show(a)}")
+        options = {k: a[k] for k in _OPTION_KEYS if k in a}
+        k = kinds[0]
+        if k == "do":
+            a = a["do"]
+            pp = pp + ("do",)
+        else:
+            a = {k: a[k]}
+    if "noop" in options and options["noop"] not in NOOP_RULES:
+        raise p.err(pp + ("noop",), f"noop must be one of {', '.join(NOOP_RULES)}, got {_show(options['noop'])}")
+    if "persist" in options and not isinstance(options["persist"], bool):
+        raise p.err(pp + ("persist",), f"persist must be true or false, got {_show(options['persist'])}")
+    timed = options.get("timed_by", ())
+    timed = (timed,) if isinstance(timed, str) else timed
+    if not isinstance(timed, list | tuple) or not all(isinstance(e, str) for e in timed):
+        raise p.err(pp + ("timed_by",), f"timed_by must be an event name or a list of them, got {_show(timed)}")
+    for e in timed:
+        if events is not None and e not in events:
+            raise p.err(pp + ("timed_by",), f"timed_by: no model event {e!r} (events: {', '.join(events)})")
+    extra = {"noop": options.get("noop", "act"), "timed_by": tuple(timed), "persist": options.get("persist", False)}
+    if a in ("stay", "interact"):
+        return ActionGrounding(name, a, **extra)
+    if a in _DIRECTIONS:
+        return ActionGrounding(name, "direction", direction=a, **extra)
+    if isinstance(a, dict) and len(a) == 1 and next(iter(a)) in ("toward", "away"):
+        k = next(iter(a))
+        return ActionGrounding(name, k, region=_region(p, mp, a[k], pp + (k,)), **extra)
+    if isinstance(a, dict) and len(a) == 1 and next(iter(a)) == "queue_end":
+        q = p.mapping(a["queue_end"], pp + ("queue_end",), "queue_end")
+        p.keys(q, pp + ("queue_end",), ("line", "front"))
+        for k in ("line", "front"):
+            if k not in q:
+                raise p.err(pp + ("queue_end",), f"queue_end needs '{k}' (a region)")
+        line = _region(p, mp, q["line"], pp + ("queue_end", "line"))
+        front = _region(p, mp, q["front"], pp + ("queue_end", "front"))
+        return ActionGrounding(name, "queue_end", region=line, front=front, **extra)
+    raise p.err(pp, bad)
+
+
 def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[str, float], raw: Any) -> GroundingSpec:
     """Parse the ``grounding:`` section (see module docstring).
 
@@ -294,7 +382,7 @@ def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[
         ScenarioError: on unknown feature kinds, regions, objects, seats or features; a
             symbol the model does not declare; bad noise; an action that does not ground.
     """
-    from scenarios.world_spec import _region, _show
+    from scenarios.world_spec import _show
 
     path: tuple = ("grounding",)
     g = p.mapping(raw, path, "grounding")
@@ -321,32 +409,11 @@ def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[
     actions: dict[str, ActionGrounding] = {}
     if "actions" in g:
         ap = path + ("actions",)
-        for name, a in p.mapping(g["actions"], ap, "actions").items():
-            pp = ap + (name,)
-            if a in ("stay", "interact"):
-                actions[name] = ActionGrounding(name, a)
-            elif a in _DIRECTIONS:
-                actions[name] = ActionGrounding(name, "direction", direction=a)
-            elif isinstance(a, dict) and len(a) == 1 and next(iter(a)) in ("toward", "away"):
-                k = next(iter(a))
-                actions[name] = ActionGrounding(name, k, region=_region(p, mp, a[k], pp + (k,)))
-            elif isinstance(a, dict) and len(a) == 1 and next(iter(a)) == "queue_end":
-                q = p.mapping(a["queue_end"], pp + ("queue_end",), "queue_end")
-                p.keys(q, pp + ("queue_end",), ("line", "front"))
-                for k in ("line", "front"):
-                    if k not in q:
-                        raise p.err(pp + ("queue_end",), f"queue_end needs '{k}' (a region)")
-                line = _region(p, mp, q["line"], pp + ("queue_end", "line"))
-                front = _region(p, mp, q["front"], pp + ("queue_end", "front"))
-                actions[name] = ActionGrounding(name, "queue_end", region=line, front=front)
-            else:
-                raise p.err(
-                    pp,
-                    "an action grounds to stay, interact, a direction, {toward|away: REGION} or "
-                    f"{{queue_end: {{line, front}}}}, got {_show(a)}",
-                )
         data = p.doc.data if isinstance(p.doc.data, dict) else {}
         model = data.get("model") if isinstance(data.get("model"), dict) else {}
+        events = model.get("events") if isinstance(model.get("events"), dict) else None
+        for name, a in p.mapping(g["actions"], ap, "actions").items():
+            actions[name] = _parse_action(p, mp, name, a, ap + (name,), events)
         if isinstance(model.get("actions"), dict):
             for name in model["actions"]:
                 if name not in actions:

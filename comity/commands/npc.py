@@ -47,7 +47,8 @@ def _error(msg: str) -> int:
 def run(args: argparse.Namespace) -> int:
     """Run ``comity npc``. Returns 0 when the episode ended, 1 if the connection closed first, 2 on bad input."""
     from comity.commands._scenario_args import ScenarioArgumentError, load_scenario_args
-    from npc_agent.controller import KINDS, PlanOptions, controller_factory
+    from game_server.controllers import ControllerContext, build_controller
+    from npc_agent.controller import KINDS
     from npc_agent.remote import RemoteNPC
     from planner.errors import PlannerError
 
@@ -61,14 +62,17 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
     if sc.world is None:
         return _error(f"scenario {sc.name!r} has no map/world section")
-    try:
-        make = controller_factory(args.policy, sc, PlanOptions(solver=args.solver, time_limit=args.time_limit))
-    except (ValueError, PlannerError) as exc:
-        return _error(str(exc))
     npc_seat = next((s for s, seat in sc.world.seats.items() if seat.role == "npc"), None)
     if npc_seat is None:
         return _error(f"scenario {sc.name!r} has no NPC seat")
-    client = RemoteNPC(args.url, sc, make(npc_seat), name=args.name, seed=args.seed)
+    name = args.policy
+    if args.policy != "reactive":
+        name = f"{args.policy}:solver={args.solver},time_limit={args.time_limit}"
+    try:
+        controller = build_controller(name, ControllerContext(npc_seat, sc))  # compiles and solves (cached)
+    except (ValueError, PlannerError) as exc:
+        return _error(str(exc))
+    client = RemoteNPC(args.url, sc, controller, name=args.name, seed=args.seed)
     print(f"comity npc: connecting to {args.url} as the {args.policy} NPC", file=sys.stderr)
     try:
         end = client.run_sync()

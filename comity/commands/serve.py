@@ -11,12 +11,13 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
-from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:
+    from game_server.controllers import SeatControllers
+    from scenarios.loader import Scenario
 
-__all__ = ["HELP", "add_arguments", "build_server", "controller_factories", "parse_seats", "run"]
+__all__ = ["HELP", "add_arguments", "build_server", "parse_seats", "run", "seat_controllers"]
 
 HELP = "run the game server"
 DESCRIPTION = (
@@ -106,79 +107,49 @@ def parse_seats(text: str, known: tuple[str, ...]) -> dict[str, str]:
     return out
 
 
-def controller_factories(
-    npc: str, people: str = "scripted:polite", scenario: Any = None
-) -> dict[str, Callable[[Any, str, int], Any]]:
-    """Controller factories for the server: ``{"npc": ..., "scripted": ...}``.
+def seat_controllers(npc: str, people: str = "scripted:polite", scenario: Scenario | None = None) -> SeatControllers:
+    """Who drives the seats no client holds, for the server (validated, and prepared now).
 
     Args:
         npc: who drives the NPC seat: ``scripted`` (the seat's scripted convention, polite
             preset), a scripted preset (``scripted:rude``), ``remote`` (no local
-            controller: an NPC connects with role npc) or an NPC kind of
-            :mod:`npc_agent.controller` (``pogsmdp``, ``pomdp``, ``mdp``, ``reactive``).
+            controller: an NPC connects with role npc) or an NPC controller name of
+            :mod:`npc_agent.factory` (``pogsmdp``, ``pomdp``, ``mdp``, ``reactive``, with
+            options such as ``pogsmdp:time_limit=3``).
         people: the scripted preset for seats no person takes.
         scenario: the loaded scenario (needed by the policy kinds, which compile and
             solve it here, before the server starts).
 
     Returns:
-        The factories (``factory(world, agent_id, seed) -> controller``).
+        The :class:`~game_server.controllers.SeatControllers` (one controller of each
+        name has been built, so a bad name fails here and a policy is solved before
+        the first instance needs it).
 
     Raises:
-        ValueError: if ``npc`` or ``people`` is not a known controller.
+        ValueError: if ``npc`` or ``people`` is not a known controller, or a policy NPC
+            has no scenario.
+        planner.errors.ModelError: if compiling or solving fails.
     """
-    from npc_agent import scripted
+    from game_server.controllers import SeatControllers
+    from npc_agent.controller import KINDS
 
-    scripted.make_controller(people, "probe")  # validates the preset name
-
-    def make_scripted(preset: str) -> Callable[[Any, str, int], Any]:
-        def factory(world: Any, agent_id: str, seed: int) -> Any:
-            index = list(world.agent_ids).index(agent_id)
-            return _Adapter(scripted.make_controller(preset, agent_id), np.random.default_rng([seed, 7, index]))
-
-        return factory
-
-    out: dict[str, Callable[[Any, str, int], Any]] = {"scripted": make_scripted(people)}
-    if npc == "scripted" or npc.startswith("scripted:"):
-        preset = "scripted:polite" if npc == "scripted" else npc
-        scripted.make_controller(preset, "probe")
-        out["npc"] = make_scripted(preset)
-    elif npc != "remote":
-        if scenario is None:
-            raise ValueError(f"--npc {npc}: a policy NPC needs its scenario")
-        from npc_agent.controller import KINDS, controller_factory
-
-        if npc not in KINDS:
-            raise ValueError(f"--npc: unknown NPC controller {npc!r} (one of: {', '.join(KINDS)}, scripted, remote)")
-        print(f"comity: preparing the {npc} NPC (compile and solve, cached)...", file=sys.stderr)
-        make = controller_factory(npc, scenario)
-
-        def npc_factory(world: Any, agent_id: str, seed: int) -> Any:
-            index = list(world.agent_ids).index(agent_id)
-            return _Adapter(make(agent_id), np.random.default_rng([seed, 7, index]))
-
-        out["npc"] = npc_factory
+    if npc == "scripted":
+        npc = "scripted:polite"
+    kind = npc.partition(":")[0]
+    if npc != "remote" and kind not in (*KINDS, "scripted"):
+        raise ValueError(f"--npc: unknown NPC controller {npc!r} (one of: {', '.join(KINDS)}, scripted, remote)")
+    if kind in KINDS and kind != "reactive" and scenario is None:
+        raise ValueError(f"--npc {npc}: a policy NPC needs its scenario")
+    out = SeatControllers(None if npc == "remote" else npc, people, scenario)
+    out.build("probe", "person")  # validates the preset name
+    if out.npc is not None:
+        if kind in KINDS:
+            print(f"comity: preparing the {npc} NPC (compile and solve, cached)...", file=sys.stderr)
+        seat = "probe"
+        if scenario is not None and scenario.world is not None:
+            seat = next((s for s, st in scenario.world.seats.items() if st.role == "npc"), seat)
+        out.build(seat, "npc")  # validates the name and prepares the policy (kept for the instances)
     return out
-
-
-class _Adapter:
-    """An ``npc_agent`` controller (``act(world, rng)``) in the server's shape (``act(world)``).
-
-    A controller offering ``observe``/``decide``/``ground`` keeps them, so its slow part
-    runs in a worker thread; ``belief()`` is passed on for the session log.
-    """
-
-    def __init__(self, inner: Any, rng: np.random.Generator) -> None:
-        self.inner = inner
-        self.rng = rng
-        if all(hasattr(inner, m) for m in ("observe", "decide", "ground")):
-            self.observe, self.decide, self.ground = inner.observe, inner.decide, inner.ground
-        if hasattr(inner, "belief"):
-            self.belief = inner.belief
-        elif hasattr(inner, "last_decision"):
-            self.belief = lambda: inner.last_decision
-
-    def act(self, world: Any) -> Any:
-        return self.inner.act(world, self.rng)
 
 
 def _instruments(names: str) -> list[Any]:
@@ -251,7 +222,7 @@ def build_server(
     return GameServer(
         config,
         lambda s: World(world_spec, s),
-        controller_factories(npc, scenario=sc),
+        seat_controllers(npc, scenario=sc),
         ServerConfig(host=host, port=port),
         seed=seed,
     )
@@ -267,7 +238,7 @@ def _run_study(args: argparse.Namespace) -> int:
     try:
         server = build_study_server(
             args.study,
-            controller_factories,
+            seat_controllers,
             host=args.host,
             port=args.port,
             log_dir=None if args.no_logs else args.log_dir,

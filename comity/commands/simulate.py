@@ -36,9 +36,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--on-zero",
-        choices=("raise", "keep", "reset"),
+        choices=("raise", "keep", "reset", "resync"),
         default="raise",
-        help="belief rule when the world emits an observation the model deems impossible (default raise)",
+        help="belief rule when the world emits an observation the model deems impossible (default raise; "
+        "resync is the live NPC's rule, planner.belief)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -176,6 +176,9 @@ grounding:
         - {when: {npc_in_doorway: true}, symbol: doorway}
         - {symbol: outside}
   actions:
-    move: {toward: cabin}
+    # noop: stay -- where the model says the action does nothing (move once inside,
+    # back anywhere but the doorway) the NPC stands still: the policy does not care
+    # which no-op it names, the grid does (back = walk away from the cabin)
+    move: {toward: cabin, noop: stay}
     wait: stay
-    back: {away: cabin}
+    back: {away: cabin, noop: stay}

@@ -226,5 +226,7 @@ grounding:
         - {symbol: approach}
   actions:
     wait: stay
-    go: {toward: east_bank}
-    back: {away: east_bank}
+    # timed_by: in the model the NPC gets across by the timed event npc_crosses whatever
+    # it does; on the grid it has to walk, so a wait on the bridge is carried out as go
+    go: {toward: east_bank, noop: stay, timed_by: npc_crosses}
+    back: {away: east_bank, noop: stay}

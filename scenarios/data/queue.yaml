@@ -203,5 +203,8 @@ grounding:
         - {among: [facing_counter, looking_around], p: noise}
   actions:
     wait: stay
-    join: {queue_end: {line: line, front: service}}
-    cut: {toward: service}
+    # persist: the NPC has no observation of its own place (join puts it in line in one
+    # model step, the walk there takes longer), so a wait after join or cut goes on
+    # carrying it out (walk to the end of the line, then move up with it)
+    join: {queue_end: {line: line, front: service}, noop: stay, persist: true}
+    cut: {toward: service, noop: stay, persist: true}

@@ -13,6 +13,7 @@ from typing import Any
 
 from websockets.asyncio.client import ClientConnection, connect
 
+from game_server.controllers import SeatControllers
 from game_server.instance import InstanceConfig, SeatKind
 from game_server.server import GameServer, ServerConfig
 
@@ -42,23 +43,11 @@ def world_factory(
     return (lambda seed: World(sc.world, seed)), sc
 
 
-class Walker:
-    """A scripted stand-in that walks back and forth (a real controller of the server's shape)."""
+def scripted_controllers() -> SeatControllers:
+    """The command layer's seat controllers (npc_agent's scripted players when installed)."""
+    from comity.commands.serve import seat_controllers
 
-    def __init__(self, world: Any, agent: str, seed: int) -> None:
-        self.agent = agent
-        self.i = 0
-
-    def act(self, world: Any) -> str:
-        self.i += 1
-        return ("north", "south", "east", "west")[(self.i // 2) % 4]
-
-
-def scripted_factories() -> dict[str, Any]:
-    """The command layer's factories (npc_agent's scripted players when installed)."""
-    from comity.commands.serve import controller_factories
-
-    return controller_factories("scripted")
+    return seat_controllers("scripted")
 
 
 @contextlib.asynccontextmanager
@@ -68,7 +57,7 @@ async def running_server(
     tick_hz: float = 50.0,
     max_ticks: int = 10_000,
     seats: dict[str, str] | None = None,
-    factories: dict[str, Any] | None = None,
+    controllers: SeatControllers | None = None,
     overrides: dict[str, str] | None = None,
     questionnaire: tuple[dict[str, Any], ...] | None = None,
     start_on_action: bool = False,
@@ -92,7 +81,7 @@ async def running_server(
     server = GameServer(
         config,
         make_world,
-        factories if factories is not None else scripted_factories(),
+        controllers if controllers is not None else scripted_controllers(),
         ServerConfig(port=0, **server_kw),
     )
     await server.start()

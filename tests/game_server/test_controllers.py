@@ -7,9 +7,9 @@ import sys
 
 LOAD_SCRIPTED = """
 import sys
-from game_server.controllers import build_controller
-controller = build_controller("scripted:polite", "player_0")
-heavy = sorted(m for m in sys.modules if m.startswith(("planner.solvers", "npc_agent.registry")))
+from game_server.controllers import ControllerContext, build_controller
+controller = build_controller("scripted:polite", ControllerContext("player_0"))
+heavy = sorted(m for m in sys.modules if m.startswith(("planner.solvers", "npc_agent.factory")))
 print(type(controller).__name__, heavy)
 """
 
@@ -23,7 +23,7 @@ def test_a_scripted_name_does_not_import_the_planner_solvers():
 def test_an_unknown_kind_still_lists_every_declared_kind():
     import pytest
 
-    from game_server.controllers import build_controller
+    from game_server.controllers import ControllerContext, build_controller
 
     with pytest.raises(ValueError, match=r"no controller kind 'nosuch'.*pogsmdp.*scripted"):
-        build_controller("nosuch:x", "npc_0")
+        build_controller("nosuch:x", ControllerContext("npc_0"))

@@ -155,14 +155,16 @@ class Still:
     def act(self, world, rng):
         return Action.STAY
 
-register_controller("still", lambda name, seat: Still())
+    def belief(self):
+        return None
+
+register_controller("still", lambda name, context: Still())
 for name in SHIPPED_WORLDS:
     spec = shipped_world_spec(name)
     people = [s for s in spec.seats if s != "npc_0"]
     parallel_api_test(parallel_env(spec), num_cycles=40)                       # every seat exposed
     parallel_api_test(parallel_env(spec, scripted=dict.fromkeys(people, Still())), num_cycles=40)
     parallel_api_test(parallel_env(spec, scripted=dict.fromkeys(people, "still")), num_cycles=40)
-    parallel_api_test(parallel_env(spec, scripted=dict.fromkeys(people, lambda seat: Still())), num_cycles=40)
 try:
     parallel_env("elevator", scripted={"player_0": "scripted:polite"})
 except ImportError as e:
@@ -185,13 +187,13 @@ def test_game_server_runs_its_envs_without_importing_npc_agent():
 def test_scripted_names_come_from_the_controllers_entry_point():
     from importlib.metadata import entry_points
 
-    from game_server.controllers import build_controller, controller_kinds
-    from npc_agent.scripted import ScriptedPlayer, make_controller
+    from game_server.controllers import ControllerContext, build_controller, controller_kinds
+    from npc_agent.scripted import ScriptedPlayer, controller_factory
 
     (ep,) = [ep for ep in entry_points(group="comity.controllers") if ep.name == "scripted"]
-    assert ep.load() is make_controller
+    assert ep.load() is controller_factory
     assert "scripted" in controller_kinds()
-    c = build_controller("scripted:hesitant", "player_0")
+    c = build_controller("scripted:hesitant", ControllerContext("player_0"))
     assert isinstance(c, ScriptedPlayer) and c.params.hesitation == 2.0
 
 
@@ -202,24 +204,36 @@ def test_an_unknown_controller_kind_lists_the_kinds():
         parallel_env("elevator", scripted={"player_0": "scripted:grumpy"})
 
 
-def test_controllers_are_built_from_objects_factories_classes_and_registered_names():
-    from game_server.controllers import build_controller, register_controller
+def test_controllers_are_built_from_objects_and_registered_names_with_their_context():
+    from game_server.controllers import ControllerContext, build_controller, register_controller
     from game_server.world import Action
 
     class Still:
-        def __init__(self, seat: str = "") -> None:
-            self.seat = seat
+        def __init__(self, name: str = "", context: ControllerContext | None = None) -> None:
+            self.name, self.context = name, context
 
         def act(self, world, rng):
             return Action.STAY
 
+        def belief(self):
+            return None
+
+    class NoBelief:
+        def act(self, world, rng):
+            return Action.STAY
+
+    here = ControllerContext("player_0", scenario=None, people_model="fitted")
     still = Still()
-    assert build_controller(still, "player_0") is still
-    assert build_controller(Still, "player_0").seat == "player_0"
-    assert build_controller(lambda seat: Still(seat + "!"), "player_0").seat == "player_0!"
-    register_controller("test-still", lambda name, seat: Still(name))
-    assert build_controller("test-still:x", "player_0").seat == "test-still:x"
-    with pytest.raises(ValueError, match="has no act"):
-        build_controller(lambda seat: 42, "player_0")
+    assert build_controller(still, here) is still
+    register_controller("test-still", Still)
+    made = build_controller("test-still:x", here)
+    assert made.name == "test-still:x" and made.context is here  # the factory gets the name and the context
+    register_controller("test-broken", lambda name, context: NoBelief())
+    with pytest.raises(ValueError, match=r"seat 'player_0'.*has no act\(\)/belief\(\)"):
+        build_controller("test-broken", here)
+    with pytest.raises(ValueError, match="a controller is a name or an object"):
+        build_controller(NoBelief(), here)
+    with pytest.raises(ValueError, match="a controller is a name or an object"):
+        build_controller(Still, here)  # a class is not a controller
     with pytest.raises(ValueError, match="without ':'"):
-        register_controller("a:b", lambda name, seat: Still())
+        register_controller("a:b", Still)

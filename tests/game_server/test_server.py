@@ -9,8 +9,10 @@ from serverkit import TIMEOUT, join, recv_json, recv_until, run, running_server,
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
+from game_server.controllers import ControllerContext, SeatControllers, register_controller
 from game_server.instance import Phase
 from game_server.session_log import read_log
+from game_server.world import Action
 
 DIRECTIONS = ("north", "south", "east", "west")
 
@@ -302,48 +304,40 @@ def test_metrics_keep_the_ticks_of_instances_the_lobby_has_forgotten(tmp_path: P
     run(main())
 
 
-class _SlowThinker:
-    """An NPC controller whose decision takes longer than a tick (run in a worker thread)."""
+class _North:
+    """A registered NPC kind that walks north and logs a fixed belief (a real controller of the contract)."""
 
-    def __init__(self, world, agent: str, seed: int) -> None:
-        self.agent = agent
-        self.decisions = 0
+    built: list[ControllerContext] = []
 
-    def observe(self, world) -> tuple[int, int]:
-        return world.position(self.agent)
+    def __init__(self, name: str, context: ControllerContext) -> None:
+        _North.built.append(context)
 
-    def decide(self, pos: tuple[int, int]) -> str:
-        import time
-
-        time.sleep(0.15)  # blocks its worker thread, never the event loop
-        self.decisions += 1
-        return "north"
-
-    def ground(self, world, decision: str) -> str:
-        return decision
+    def act(self, world, rng) -> Action:
+        return Action.NORTH
 
     def belief(self) -> dict[str, float]:
         return {"exit": 0.25, "stay": 0.75}
 
 
-def test_a_slow_npc_decides_in_a_worker_while_the_ticks_go_on(tmp_path: Path) -> None:
-    from serverkit import scripted_factories
+def test_a_registered_npc_kind_drives_the_npc_seat_built_for_its_scenario_and_logs_its_belief(tmp_path: Path) -> None:
+    from serverkit import world_factory
 
-    factories = dict(scripted_factories(), npc=_SlowThinker)
+    register_controller("test-north", _North)
+    _, scenario = world_factory()
+    controllers = SeatControllers("test-north", "scripted:polite", scenario)
 
     async def main() -> None:
-        async with running_server(tmp_path, tick_hz=50, factories=factories) as server:
+        async with running_server(tmp_path, tick_hz=50, controllers=controllers) as server:
             ws, welcome = await join(server, "ann")
             npc = next(a for a, kind in welcome["seats"].items() if kind == "npc")
             first = await recv_until(ws, lambda m: m["type"] == "state")
             start = _pos(first, npc)
-            state = await recv_until(ws, lambda m: m["type"] == "state" and m["tick"] >= first["tick"] + 25)
-            inst = server.lobby.instances[welcome["instance"]]
-            assert inst.stats.npc_waits > 0  # ticks went on while it was thinking
-            assert _pos(state, npc) != start  # and its decisions were applied
+            state = await recv_until(ws, lambda m: m["type"] == "state" and m["tick"] >= first["tick"] + 10)
+            assert _pos(state, npc) != start  # its moves were applied
             await ws.close()
         log = read_log(next((tmp_path / "logs").glob("*.jsonl")))
         assert log.ticks[-1]["beliefs"] == {npc: {"exit": 0.25, "stay": 0.75}}
+        assert _North.built[-1].seat == npc and _North.built[-1].scenario is scenario
 
     run(main())
 
@@ -372,13 +366,13 @@ def test_a_remote_npc_connects_as_role_npc_and_the_episode_waits_for_it(tmp_path
 def test_the_pogsmdp_npc_plays_in_the_server_and_logs_its_belief(tmp_path: Path) -> None:
     from serverkit import world_factory
 
-    from comity.commands.serve import controller_factories
+    from comity.commands.serve import seat_controllers
 
     _, scenario = world_factory(overrides={})  # the shipped door timer: the NPC must board in time
-    factories = controller_factories("pogsmdp", scenario=scenario)
+    controllers = seat_controllers("pogsmdp", scenario=scenario)
 
     async def main() -> None:
-        async with running_server(tmp_path, tick_hz=50, factories=factories, overrides={}) as server:
+        async with running_server(tmp_path, tick_hz=50, controllers=controllers, overrides={}) as server:
             ws, welcome = await join(server, "ann")
             seen = set()
             while True:

@@ -125,7 +125,7 @@ async def _episode(server, name: str) -> dict:  # type: ignore[no-untyped-def]
 
 
 def test_a_study_runs_through_the_server_in_the_counterbalanced_order(tmp_path: Path) -> None:
-    from comity.commands.serve import controller_factories
+    from comity.commands.serve import seat_controllers
     from game_server.study import build_study_server
 
     text = PILOT.read_text().replace("episodes_per_condition: 2", "episodes_per_condition: 1")
@@ -136,7 +136,7 @@ def test_a_study_runs_through_the_server_in_the_counterbalanced_order(tmp_path: 
     async def main() -> list[dict]:
         server = build_study_server(
             study_file,
-            controller_factories,
+            seat_controllers,
             port=0,
             log_dir=str(logs),
             tick_hz=200.0,
@@ -199,13 +199,14 @@ def test_comity_serve_names_a_bad_study_file_and_exits_2(tmp_path: Path, capsys:
 
 
 def test_conditions_with_one_npc_kind_but_different_overrides_get_their_own_scenario(tmp_path: Path) -> None:
+    from game_server.controllers import SeatControllers
     from game_server.study import build_study_server
 
     calls: list[tuple[str, dict]] = []
 
-    def factories(npc: str, scenario=None) -> dict:  # type: ignore[no-untyped-def]
+    def factories(npc: str, scenario=None) -> SeatControllers:  # type: ignore[no-untyped-def]
         calls.append((npc, dict(scenario.overrides)))
-        return {"npc": ("factory", dict(scenario.overrides)), "scripted": None}
+        return SeatControllers(npc, "scripted:polite", scenario)
 
     text = (
         "scenario: elevator\ncounterbalance: none\n"
@@ -218,7 +219,7 @@ def test_conditions_with_one_npc_kind_but_different_overrides_get_their_own_scen
     for cond, noise in (("quiet", "0.0"), ("noisy", "0.4")):
         config, make_world, facs, _seed = plan.setup("alpha")
         assert config.conditions["condition"] == cond and config.conditions["overrides"] == {"noise": noise}
-        assert facs["npc"] == ("factory", {"noise": noise})
+        assert facs.npc == "reactive" and dict(facs.scenario.overrides) == {"noise": noise}
         assert make_world(1).spec is not None
 
 

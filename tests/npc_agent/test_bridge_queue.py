@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from npc_agent.controller import PlanOptions, make_controller, prepare
+from npc_agent.controller import PlanOptions, PolicyController, prepare
 from npc_agent.population import fill_seats, play_episode
 from scenarios.loader import load_scenario
 
@@ -36,7 +36,7 @@ def queue_plan(queue, npc_cache):
 
 
 def play(scenario, plan, seed):
-    npc = make_controller(plan.kind, "npc_0", {plan.kind: plan})
+    npc = PolicyController(plan, "npc_0")
     return play_episode(scenario.world, seed, {"npc_0": npc, **fill_seats(scenario.world, ["npc_0"])})
 
 

@@ -5,14 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from game_server.controllers import ControllerContext
 from game_server.world import World
-from npc_agent.controller import (
-    PolicyController,
-    ReactiveController,
-    controller_factory,
-    make_controller,
-    prepare,
-)
+from npc_agent.controller import PolicyController, ReactiveController, prepare
+from npc_agent.factory import npc_controller
 from npc_agent.population import fill_seats
 
 
@@ -45,7 +41,7 @@ def total_reward(world) -> float:
 @pytest.mark.parametrize("intention", ["exit", "stay"])
 def test_pogsmdp_npc_boards_and_lets_the_passenger_do_as_intended(elevator_04, elevator_plans, intention):
     for seed in seeds_with(elevator_04.world, intention, 4):
-        npc = make_controller("pogsmdp", "npc_0", elevator_plans)
+        npc = PolicyController(elevator_plans["pogsmdp"], "npc_0")
         world = play(elevator_04.world, npc, seed)
         agents = world.outcome()["agents"]
         assert agents["npc_0"]["goal_reached"], (seed, intention)
@@ -61,7 +57,7 @@ def test_npc_waits_while_passenger_exits(elevator_04, elevator_plans):
             p_in_cabin = world.in_region("player_0", "cabin") or world.in_region("player_0", "doorway")
             seen.append((p_in_cabin, world.in_region("npc_0", "doorway") or world.in_region("npc_0", "cabin")))
 
-        world = play(elevator_04.world, make_controller("pogsmdp", "npc_0", elevator_plans), seed, on_tick=watch)
+        world = play(elevator_04.world, PolicyController(elevator_plans["pogsmdp"], "npc_0"), seed, on_tick=watch)
         assert not any(p and n for p, n in seen), f"seed {seed}: the NPC entered while the passenger was inside"
         assert world.metrics()["agents"]["npc_0"]["ticks_blocking"] == 0
 
@@ -69,7 +65,7 @@ def test_npc_waits_while_passenger_exits(elevator_04, elevator_plans):
 def test_memoryless_pomdp_npc_blocks_exiting_passengers_at_high_noise(elevator_04, elevator_plans):
     blocked = 0
     for seed in seeds_with(elevator_04.world, "exit", 4):
-        world = play(elevator_04.world, make_controller("pomdp", "npc_0", elevator_plans), seed)
+        world = play(elevator_04.world, PolicyController(elevator_plans["pomdp"], "npc_0"), seed)
         blocked += world.metrics()["agents"]["npc_0"]["ticks_blocking"] > 0
     assert blocked >= 3
 
@@ -82,12 +78,12 @@ def test_npc_decides_every_dt_times_tick_hz_ticks(elevator_04, elevator_plans):
         if d is not None and d["tick"] == world.tick:
             ticks.append(world.tick)
 
-    play(elevator_04.world, make_controller("pogsmdp", "npc_0", elevator_plans), 3, on_tick=watch)
+    play(elevator_04.world, PolicyController(elevator_plans["pogsmdp"], "npc_0"), 3, on_tick=watch)
     assert ticks == list(range(0, 32, 4))  # dt 1 s at 4 Hz, door closes at 8 s
 
 
 def test_last_decision_logs_intention_marginals_action_and_value(elevator_04, elevator_plans):
-    npc = make_controller("pogsmdp", "npc_0", elevator_plans)
+    npc = PolicyController(elevator_plans["pogsmdp"], "npc_0")
     play(elevator_04.world, npc, 1)
     d = npc.last_decision
     assert d is not None and npc.belief() is d
@@ -99,8 +95,8 @@ def test_last_decision_logs_intention_marginals_action_and_value(elevator_04, el
 
 
 def test_same_seed_gives_the_same_episode(elevator_04, elevator_plans):
-    a = play(elevator_04.world, make_controller("pomdp", "npc_0", elevator_plans), 11)
-    b = play(elevator_04.world, make_controller("pomdp", "npc_0", elevator_plans), 11)
+    a = play(elevator_04.world, PolicyController(elevator_plans["pomdp"], "npc_0"), 11)
+    b = play(elevator_04.world, PolicyController(elevator_plans["pomdp"], "npc_0"), 11)
     assert a.state_hash() == b.state_hash()
 
 
@@ -132,7 +128,7 @@ def test_second_prepare_comes_from_the_cache(elevator_04, npc_cache, elevator_pl
 
 
 def test_reactive_controller_uses_the_seat_convention(elevator_04):
-    npc = make_controller("reactive", "npc_0")
+    npc = npc_controller("reactive", ControllerContext("npc_0", elevator_04))
     assert isinstance(npc, ReactiveController)
     world = play(elevator_04.world, npc, 2)
     assert world.outcome()["agents"]["npc_0"]["goal_reached"]
@@ -141,9 +137,7 @@ def test_reactive_controller_uses_the_seat_convention(elevator_04):
 
 def test_unknown_controller_kind_is_refused(elevator_04):
     with pytest.raises(ValueError, match="unknown NPC controller"):
-        make_controller("telepath", "npc_0")
-    with pytest.raises(ValueError, match="unknown NPC controller"):
-        controller_factory("telepath", elevator_04)
+        npc_controller("telepath", ControllerContext("npc_0", elevator_04))
     with pytest.raises(ValueError, match="unknown policy controller"):
         prepare("reactive", elevator_04)
 
@@ -159,30 +153,9 @@ def test_an_observation_the_model_rules_out_moves_the_belief_to_what_is_seen(ele
     assert m["passenger"]["outside"] == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize(
-    "scenario, advance",
-    [("elevator", None), ("narrow_bridge", "go"), ("queue", None)],  # queue: join has a precondition
-)
-def test_the_npc_walks_where_the_model_moves_it_by_its_own_clock(scenario, advance):
-    from npc_agent.controller import _self_progress
-    from planner.compile import compile_model
-    from scenarios.loader import load_scenario
-
-    compiled = compile_model(load_scenario(scenario, with_world=False).model)
-    on, adv = _self_progress(compiled)
-    if advance is None:
-        assert on is None and adv is None
-        return
-    assert compiled.pomdp.actions[adv] == advance
-    meta = compiled.pomdp.meta
-    npc = meta["state_values"][:, meta["variables"].index("npc")]
-    values = meta["values"][meta["variables"].index("npc")]
-    on_states = {values[i] for i in npc[on]}
-    assert on_states == {"on_bridge"}
-
-
-def test_without_a_self_observation_a_wait_keeps_carrying_out_join():
-    from npc_agent.controller import Plan, PlanOptions, _active, _self_progress
+def test_in_the_queue_a_wait_keeps_carrying_out_join_as_its_grounding_declares():
+    from npc_agent.controller import Plan, PlanOptions
+    from npc_agent.grounding import decision_rules
     from planner.compile import compile_model
     from planner.policy import AlphaVectorPolicy
     from scenarios.loader import load_scenario
@@ -192,7 +165,7 @@ def test_without_a_self_observation_a_wait_keeps_carrying_out_join():
     S = compiled.pomdp.n_states
     pol = AlphaVectorPolicy(np.zeros((1, S)), np.zeros(1, dtype=int))
     plan = Plan("pogsmdp", sc.name, sc.content_hash, compiled, pol, {"dt": compiled.report["dt"]}, PlanOptions(),
-                {}, _active(compiled), *_self_progress(compiled))  # fmt: skip
+                {}, decision_rules(compiled, sc.world.grounding.actions))  # fmt: skip
     join, wait = compiled.pomdp.actions.index("join"), compiled.pomdp.actions.index("wait")
 
     class JoinThenWait(PolicyController):

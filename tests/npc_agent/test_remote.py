@@ -12,7 +12,7 @@ import pytest
 
 from comity.commands.serve import build_server
 from game_server.session_log import read_log
-from npc_agent.controller import make_controller
+from npc_agent.controller import PolicyController, ReactiveController
 from npc_agent.remote import RemoteNPC
 
 TIMEOUT = float(os.environ.get("COMITY_TEST_TIMEOUT", "10"))
@@ -39,7 +39,7 @@ async def serve_and(tmp_path, coro_factory, *, npc="remote"):
 
 
 def test_remote_pogsmdp_npc_plays_a_whole_episode_over_a_websocket(tmp_path, elevator_04, elevator_plans):
-    npc = make_controller("pogsmdp", "npc_0", elevator_plans)
+    npc = PolicyController(elevator_plans["pogsmdp"], "npc_0")
 
     async def play(url):
         client = RemoteNPC(url, elevator_04, npc, seed=1)
@@ -65,7 +65,7 @@ def test_remote_npc_refuses_a_server_running_another_scenario(tmp_path, npc_cach
     other = load_scenario("queue")
 
     async def play(url):
-        return await RemoteNPC(url, other, make_controller("reactive", "npc_0")).run()
+        return await RemoteNPC(url, other, ReactiveController("npc_0")).run()
 
     with pytest.raises(ValueError, match="plays 'elevator'"):
         asyncio.run(serve_and(tmp_path, play))
