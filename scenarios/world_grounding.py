@@ -344,7 +344,7 @@ def _parse_action(
         raise p.err(pp + ("timed_by",), f"timed_by must be an event name or a list of them, got {_show(timed)}")
     for e in timed:
         if events is not None and e not in events:
-            raise p.err(pp + ("timed_by",), f"timed_by: no model event {e!r} (events: {', '.join(events)})")
+            raise p.err(pp + ("timed_by",), f"no model event {e!r} (events: {', '.join(events)})")
     extra = {"noop": options.get("noop", "act"), "timed_by": tuple(timed), "persist": options.get("persist", False)}
     if a in ("stay", "interact"):
         return ActionGrounding(name, a, **extra)

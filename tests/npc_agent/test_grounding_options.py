@@ -187,8 +187,8 @@ def test_persist_walks_the_blind_npc_to_its_goal_and_without_it_the_npc_stops_af
 @pytest.mark.parametrize(
     ("hurry", "field", "message"),
     [
-        ("{toward: goal, noop: maybe}", "grounding.actions.hurry.noop", "noop must be one of act, stay"),
-        ("{toward: goal, persist: 3}", "grounding.actions.hurry.persist", "persist must be true or false"),
+        ("{toward: goal, noop: maybe}", "grounding.actions.hurry.noop", "expected one of act, stay"),
+        ("{toward: goal, persist: 3}", "grounding.actions.hurry.persist", "expected true or false"),
         ("{toward: goal, timed_by: departs}", "grounding.actions.hurry.timed_by", "no model event 'departs'"),
         ("{toward: goal, away: goal}", "grounding.actions.hurry", "exactly one of do, toward, away, queue_end"),
         ("{toward: goal, colour: red}", "grounding.actions.hurry", "colour"),
