@@ -86,9 +86,7 @@ def rules_for(sc: Scenario) -> tuple[DecisionRules, dict[str, np.ndarray], dict[
     rules = decision_rules(compiled, sc.world.grounding.actions)
     states = compiled.pomdp.states
     S = len(states)
-    at = {
-        v: np.array([1.0 if s.startswith(f"npc={v}") else 0.0 for s in states]) for v in ("start", "walking", "done")
-    }
+    at = {v: np.array([1.0 if s.startswith(f"npc={v}") else 0.0 for s in states]) for v in ("start", "walking", "done")}
     at = {v: b / b.sum() for v, b in at.items()}
     assert all(b.shape == (S,) for b in at.values())
     return rules, at, {a: i for i, a in enumerate(compiled.pomdp.actions)}
