@@ -27,7 +27,7 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -38,6 +38,12 @@ from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyC
 from npc_agent.factory import npc_controller
 from npc_agent.population import fill_seats
 from npc_agent.tracking import score_track
+
+if TYPE_CHECKING:
+    from game_server.session_log import SessionLog
+    from npc_agent.cache import PolicyCache
+    from scenarios.loader import Scenario
+    from scenarios.world_spec import WorldSpec
 
 __all__ = ["ArenaConfig", "BACKENDS", "episode_seed", "play_arena_episode", "prepare_plans", "run_arena"]
 
@@ -81,7 +87,12 @@ def episode_seed(seed: int, index: int) -> int:
 
 
 def prepare_plans(
-    scenario: Any, npcs: Sequence[str], options: PlanOptions, *, cache: Any = None, quiet: bool = False
+    scenario: Scenario,
+    npcs: Sequence[str],
+    options: PlanOptions,
+    *,
+    cache: PolicyCache | None = None,
+    quiet: bool = False,
 ) -> dict[str, Plan]:
     """Compile and solve (cached) every policy kind in ``npcs``.
 
@@ -97,14 +108,16 @@ def prepare_plans(
     return plans
 
 
-def _npc_seat(spec: Any) -> str:
+def _npc_seat(spec: WorldSpec) -> str:
     for sid, seat in spec.seats.items():
         if seat.role == "npc":
             return sid
     raise ValueError(f"scenario {spec.name!r} has no NPC seat")
 
 
-def _open_log(log_dir: str, scenario: Any, kind: str, index: int, seed: int, players: str, world: World) -> Any:
+def _open_log(
+    log_dir: str, scenario: Scenario, kind: str, index: int, seed: int, players: str, world: World
+) -> SessionLog:
     from game_server.session_log import SessionLog, software_versions
 
     log = SessionLog.create(log_dir, scenario.name, f"arena-{kind.replace(':', '_')}-{index:05d}")
@@ -128,7 +141,7 @@ def _open_log(log_dir: str, scenario: Any, kind: str, index: int, seed: int, pla
 
 
 def play_arena_episode(
-    scenario: Any,
+    scenario: Scenario,
     plans: Mapping[str, Plan],
     kind: str,
     players: str,
@@ -245,7 +258,7 @@ def play_arena_episode(
 _STATE: dict[str, Any] = {}
 
 
-def _init_worker(scenario: Any, plans: Mapping[str, Plan], players: str, log_dir: str | None, keep: bool) -> None:
+def _init_worker(scenario: Scenario, plans: Mapping[str, Plan], players: str, log_dir: str | None, keep: bool) -> None:
     _STATE.update(scenario=scenario, plans=plans, players=players, log_dir=log_dir, keep=keep)
 
 
@@ -287,9 +300,9 @@ def _run_ray(tasks: list[tuple[str, int, int]], state: tuple, workers: int, tick
 def run_arena(
     config: ArenaConfig,
     *,
-    scenario: Any = None,
+    scenario: Scenario | None = None,
     plans: Mapping[str, Plan] | None = None,
-    cache: Any = None,
+    cache: PolicyCache | None = None,
     progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Run every controller on the same episodes.

@@ -78,6 +78,7 @@ from planner.policy import AlphaVectorPolicy
 
 if TYPE_CHECKING:
     from npc_agent.tracking import GoalTracker
+    from scenarios.loader import Scenario
 
 __all__ = [
     "KINDS",
@@ -165,7 +166,7 @@ def _progress_printer(prefix: str) -> Callable[[str], None]:
     return progress
 
 
-def _compile(scenario: Any, time_model: str, intent: str, options: PlanOptions, cache: PolicyCache) -> Compiled:
+def _compile(scenario: Scenario, time_model: str, intent: str, options: PlanOptions, cache: PolicyCache) -> Compiled:
     opts = {"time_model": time_model, "intent": intent, "dt": options.dt, "max_phases": options.max_phases}
     key = cache_key("compiled", scenario.content_hash, opts)
     c = cache.load_compiled(key)
@@ -179,7 +180,7 @@ def _compile(scenario: Any, time_model: str, intent: str, options: PlanOptions, 
 
 def solve_cached(
     compiled: Compiled,
-    scenario: Any,
+    scenario: Scenario,
     *,
     solver: str,
     time_limit: float,
@@ -187,7 +188,7 @@ def solve_cached(
     dt: float | None,
     max_phases: int | None,
     cache: PolicyCache,
-    progress: Any = None,
+    progress: Callable[[str], None] | None = None,
 ) -> tuple[AlphaVectorPolicy, dict[str, Any]]:
     """Solve a compiled model of ``scenario`` through the on-disk policy cache.
 
@@ -240,7 +241,7 @@ def solve_cached(
 
 
 def _solve(
-    compiled: Compiled, scenario: Any, what: str, options: PlanOptions, cache: PolicyCache, quiet: bool
+    compiled: Compiled, scenario: Scenario, what: str, options: PlanOptions, cache: PolicyCache, quiet: bool
 ) -> tuple[AlphaVectorPolicy, dict[str, Any]]:
     shown = False
     label = f"solving {scenario.name} ({what}, {compiled.report['states']} states)"
@@ -280,7 +281,7 @@ def _hidden_index(compiled: Compiled) -> dict[str, tuple[np.ndarray, ...]]:
 
 def prepare(
     kind: str,
-    scenario: Any,
+    scenario: Scenario,
     options: PlanOptions = PlanOptions(),
     *,
     cache: PolicyCache | None = None,

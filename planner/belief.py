@@ -17,13 +17,16 @@ says it cannot happen) is handled by the ``on_zero`` rule:
   naming the offending batch rows; never return NaN;
 * ``"keep"``: keep the prior belief for those rows;
 * ``"reset"``: restart those rows from the model's initial belief;
-* ``"resync"``: mix the prediction ``b @ T[a]`` with a small uniform part
-  (``resync_mix / S`` per state, ``1e-3`` by default) before conditioning on the
-  observation, so the belief moves to the states that agree with what was seen
-  instead of staying where the model expected it. This is the live NPC's rule: the
-  world did something the model's timing rules out (the player crossed the bridge a
-  step early) and the NPC must follow what it sees, its own position above all. If
-  no state at all gives the observation after the action, the row is the prediction.
+* ``"resync"``: mix the prediction ``b @ T[a]`` with a small uniform part before
+  conditioning on the observation, so the belief moves to the states that agree with
+  what was seen instead of staying where the model expected it. Since the
+  observation had probability zero after ``b``, the prediction is zero wherever the
+  observation is possible, and the result is the observation's likelihood column
+  ``O[a][:, o]`` normalised, whatever the size of the uniform part. This is the live
+  NPC's rule: the world did something the model's timing rules out (the player
+  crossed the bridge a step early) and the NPC must follow what it sees, its own
+  position above all. If no state at all gives the observation after the action,
+  the row is the prediction.
 
 The ``*_flagged`` methods return which rows hit that case (and, for ``"resync"``,
 which of them were resynchronised rather than left at the prediction).
@@ -40,13 +43,12 @@ import scipy.sparse as sp
 from planner.errors import ModelError, ZeroProbabilityObservation
 from planner.pomdp import POMDP
 
-__all__ = ["RESYNC_MIX", "BatchBeliefUpdate", "BeliefUpdate", "BeliefUpdater", "OnZero"]
+__all__ = ["BatchBeliefUpdate", "BeliefUpdate", "BeliefUpdater", "OnZero"]
 
 #: What to do with an observation of zero probability.
 OnZero = Literal["raise", "keep", "reset", "resync"]
 _ON_ZERO = ("raise", "keep", "reset", "resync")
-#: The uniform mass mixed into the prediction by the ``"resync"`` rule (spread over all states).
-RESYNC_MIX = 1e-3
+_RESYNC_MIX = 1e-3  # the uniform mass of "resync" (it cancels out; kept for bit-identical beliefs)
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,19 +94,15 @@ class BeliefUpdater:
         pomdp: the model whose ``T``, ``O`` and ``initial`` define the filter.
         on_zero: default rule for zero-probability observations (see the module
             docstring); each call may override it.
-        resync_mix: the uniform mass the ``"resync"`` rule mixes into the prediction.
 
     Raises:
         ModelError: if ``on_zero`` is not one of ``"raise"``, ``"keep"``, ``"reset"``,
-            ``"resync"``, or ``resync_mix`` is not positive.
+            ``"resync"``.
     """
 
-    def __init__(self, pomdp: POMDP, on_zero: OnZero = "raise", *, resync_mix: float = RESYNC_MIX) -> None:
-        if not resync_mix > 0:
-            raise ModelError(f"resync_mix must be positive, got {resync_mix!r}")
+    def __init__(self, pomdp: POMDP, on_zero: OnZero = "raise") -> None:
         self.pomdp = pomdp
         self.on_zero: OnZero = _check_on_zero(on_zero)
-        self.resync_mix = float(resync_mix)
         self._S = pomdp.n_states
         self._A = pomdp.n_actions
         self._Z = pomdp.n_observations
@@ -276,7 +274,7 @@ class BeliefUpdater:
         """The ``"resync"`` rule for one belief: ``(posterior, True)``, or ``(prediction, False)``."""
         pred = self._TT[a] @ b
         col = self._Ocsc[a][:, [o]].toarray().reshape(-1)
-        post = col * (pred + self.resync_mix / pred.shape[0])
+        post = col * (pred + _RESYNC_MIX / pred.shape[0])
         z = post.sum()
         if z > 0:
             return post / z, True

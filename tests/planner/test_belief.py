@@ -142,6 +142,50 @@ def test_zero_probability_can_reset_to_the_initial_belief():
     assert np.allclose(res.belief, [0.5, 0.5])
 
 
+def test_resync_moves_an_impossible_observation_to_the_states_that_give_it():
+    upd = BeliefUpdater(certain_model(), on_zero="resync")
+    res = upd.update_flagged(np.array([0.0, 1.0]), 0, 0)  # certain of "right", the sensor says "left"
+    assert res.zero_probability and res.resynced
+    assert np.allclose(res.belief, [1.0, 0.0])  # it follows what it sees, not where the model put it
+
+
+def test_resync_of_a_batch_leaves_possible_rows_as_bayes_and_flags_the_resynced_ones():
+    upd = BeliefUpdater(certain_model())
+    B = np.array([[0.0, 1.0], [0.5, 0.5]])
+    res = upd.update_batch_flagged(B, 0, np.array([0, 0]), on_zero="resync")
+    assert res.zero_rows.tolist() == [True, False] and res.resynced_rows.tolist() == [True, False]
+    assert np.allclose(res.beliefs, [[1.0, 0.0], [1.0, 0.0]])
+    single = upd.update_flagged(B[0], 0, 0, on_zero="resync")
+    assert np.array_equal(res.beliefs[0], single.belief)
+
+
+def test_resync_gives_the_normalised_likelihood_of_what_was_seen():
+    m = random_model(8, 2, 4, 2, seed=4)
+    upd = BeliefUpdater(m, on_zero="resync")
+    checked = 0
+    for s0 in range(8):
+        b = np.eye(8)[s0]
+        for a in range(2):
+            p = upd.observation_probabilities(b, a)
+            for o in np.flatnonzero(p == 0):
+                col = m.O[a].toarray()[:, o]
+                if col.sum() == 0:
+                    continue
+                res = upd.update_flagged(b, a, int(o))
+                assert res.zero_probability and res.resynced
+                assert np.allclose(res.belief, col / col.sum())
+                checked += 1
+    assert checked > 0
+
+
+def test_resync_with_no_state_giving_the_observation_keeps_the_prediction():
+    never = POMDP.create(("a", "b"), ("go",), ("x", "y"), [np.eye(2)], [np.array([[1.0, 0.0], [1.0, 0.0]])],
+                         np.zeros((1, 2)), 0.9)  # fmt: skip
+    res = BeliefUpdater(never, on_zero="resync").update_flagged(np.array([0.3, 0.7]), 0, 1)
+    assert res.zero_probability and not res.resynced
+    assert np.allclose(res.belief, [0.3, 0.7])
+
+
 def test_unknown_zero_rule_is_rejected():
     with pytest.raises(ModelError, match="on_zero"):
         BeliefUpdater(tiger(), on_zero="ignore")
