@@ -16,7 +16,7 @@ import resource
 import sys
 import time
 
-from planner.compile import compile_model
+from planner.pogsmdp.compile import compile_model
 from scenarios.loader import load_scenario
 
 __all__ = ["main"]

@@ -9,7 +9,7 @@ disk):
 * ``mdp`` — the policy of the observable-intention compilation, acting at the most
   likely intention of a belief tracked in the phase-type, hidden-intention model.
 
-Each policy is run with :func:`planner.simulate.evaluate` against the *timed world*:
+Each policy is run with :func:`planner.core.simulate.evaluate` against the *timed world*:
 the phase-type compilation with exact chains (``max_phases=None``; the door's timer
 is deterministic, so exact), 1000 episodes, undiscounted, once with the passenger
 getting off (the world's initial belief conditioned on ``intent=exit``) and once
@@ -100,8 +100,8 @@ def _plot(rows: list[dict], path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Print the table (and write the PNG); returns 0."""
     from npc_agent.controller import PlanOptions, prepare
-    from planner.compile import compile_model
-    from planner.simulate import evaluate
+    from planner.core.simulate import evaluate
+    from planner.pogsmdp.compile import compile_model
     from scenarios.loader import load_scenario
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -18,9 +18,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from planner.errors import PlannerError
+from planner.core.errors import PlannerError
 from planner.generators import rocksample
-from planner.pomdp_file import read_pomdp, write_pomdp
+from planner.io.pomdp_reader import read_pomdp
+from planner.io.pomdp_writer import write_pomdp
 
 __all__ = ["main"]
 

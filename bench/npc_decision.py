@@ -28,8 +28,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from npc_agent.controller import Plan, PlanOptions, PolicyController  # noqa: E402
-from planner.compile import Compiled, compile_model  # noqa: E402
-from planner.policy import AlphaVectorPolicy  # noqa: E402
+from planner.core.policy import AlphaVectorPolicy  # noqa: E402
+from planner.pogsmdp.compile import Compiled, compile_model  # noqa: E402
 from scenarios.loader import load_scenario  # noqa: E402
 
 __all__ = ["main", "time_decisions"]

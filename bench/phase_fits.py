@@ -3,7 +3,7 @@
     .venv/bin/python bench/phase_fits.py [--dt 0.25] [--json] [--no-ml] [--out out/phase_fits.png]
 
 For a deterministic, a uniform, a log-normal and a Weibull delay, fits each with the
-exact discrete chain (:func:`planner.phase_type.fit_dph`), reduced discrete chains of
+exact discrete chain (:func:`planner.timing.ph_fit.fit_dph`), reduced discrete chains of
 2..32 phases (moment matching, and maximum likelihood unless ``--no-ml``), the
 continuous 2- and 3-moment fits discretised at ``dt`` (:func:`fit_cph`) and the
 memoryless geometric (:func:`memoryless`). Prints a markdown table of phases, mean and
@@ -19,8 +19,9 @@ import sys
 import time
 from pathlib import Path
 
-from planner.delays import Delay, Deterministic, LogNormal, Uniform, Weibull
-from planner.phase_type import PhaseFit, fit_cph, fit_dph, memoryless
+from planner.timing.delays import Delay, Deterministic, LogNormal, Uniform, Weibull
+from planner.timing.ph_cph import fit_cph
+from planner.timing.ph_fit import PhaseFit, fit_dph, memoryless
 
 __all__ = ["DELAYS", "fits_for", "main"]
 

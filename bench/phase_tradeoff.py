@@ -60,8 +60,8 @@ def _plot(rows: list[dict], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Print the table (and write the PNG); returns 0."""
-    from planner.compile import compile_model
-    from planner.simulate import evaluate
+    from planner.core.simulate import evaluate
+    from planner.pogsmdp.compile import compile_model
     from planner.solvers import get_solver
     from scenarios.loader import load_scenario
 

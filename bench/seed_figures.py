@@ -36,9 +36,9 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from planner.policy import AlphaVectorPolicy
-from planner.pomdp import POMDP
-from planner.simulate import EvaluationResult, absorbing_states, evaluate, exact_value
+from planner.core.policy import AlphaVectorPolicy
+from planner.core.pomdp import POMDP
+from planner.core.simulate import EvaluationResult, absorbing_states, evaluate, exact_value
 
 __all__ = ["condition_on_intention", "fully_observable", "main"]
 
@@ -53,7 +53,7 @@ def log(msg: str) -> None:
 
 
 def load(name: str) -> POMDP:
-    from planner.pomdp_file import read_pomdp
+    from planner.io.pomdp_reader import read_pomdp
 
     return read_pomdp(MODELS / name)
 

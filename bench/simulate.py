@@ -26,9 +26,9 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from planner.belief import BeliefUpdater
-from planner.pomdp import POMDP
-from planner.simulate import evaluate
+from planner.core.belief import BeliefUpdater
+from planner.core.pomdp import POMDP
+from planner.core.simulate import evaluate
 
 __all__ = ["random_sparse_model", "main"]
 
@@ -94,7 +94,7 @@ def bench_updates(sizes: list[int], reps: int) -> None:
 
 
 def bench_tag(episodes: int, steps: int) -> None:
-    from planner.pomdp_file import read_pomdp
+    from planner.io.pomdp_reader import read_pomdp
     from planner.solvers import get_solver
 
     m = read_pomdp(TAG)

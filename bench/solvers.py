@@ -89,8 +89,8 @@ def _at(history: list[tuple[float, float, float | None]], t: float) -> tuple[flo
 
 
 def run_ours(path: Path, name: str, budgets: tuple[float, ...]) -> list[str]:
-    from planner.errors import PlannerError
-    from planner.pomdp_file import read_pomdp
+    from planner.core.errors import PlannerError
+    from planner.io.pomdp_reader import read_pomdp
     from planner.solvers import get_solver
 
     m = read_pomdp(path)
@@ -138,7 +138,7 @@ def peer_worker(peer: str, path: str, budget: float) -> None:  # pragma: no cove
     import warnings
 
     warnings.filterwarnings("ignore")
-    from planner.pomdp_file import read_pomdp
+    from planner.io.pomdp_reader import read_pomdp
 
     m = read_pomdp(path)
     if peer.startswith("toolkit-"):
@@ -230,7 +230,7 @@ def run_peer(peer: str, path: Path, budgets: tuple[float, ...]) -> list[str]:
 def run_peer_budgets(peer: str, path: Path, budgets: tuple[float, ...]) -> list[str]:
     budget = max(budgets)
     if peer.startswith("toolkit-"):
-        from planner.pomdp_file import read_pomdp
+        from planner.io.pomdp_reader import read_pomdp
 
         m = read_pomdp(path)
         if m.n_states**2 * m.n_actions * m.n_observations > TOOLKIT_MAX_ENTRIES:

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.policy import AlphaVectorPolicy
+from planner.core.policy import AlphaVectorPolicy
 
 __all__ = ["CACHE_VERSION", "PolicyCache", "cache_dir", "cache_key"]
 

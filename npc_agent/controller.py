@@ -74,9 +74,9 @@ from game_server.world import Action, World
 from npc_agent.cache import PolicyCache, cache_key
 from npc_agent.grounding import MacroStep, ObservationIndex
 from npc_agent.scripted import make_controller as make_scripted
-from planner.compile import Compiled, compile_model
-from planner.errors import ModelError
-from planner.policy import AlphaVectorPolicy
+from planner.core.errors import ModelError
+from planner.core.policy import AlphaVectorPolicy
+from planner.pogsmdp.compile import Compiled, compile_model
 
 __all__ = [
     "KINDS",
@@ -205,7 +205,7 @@ def solve_cached(
         seconds, iterations, vectors, the cache key, whether it was ``cached``).
 
     Raises:
-        planner.errors.ModelError: if the solver gives no alpha-vector policy.
+        planner.core.errors.ModelError: if the solver gives no alpha-vector policy.
     """
     from planner.solvers import get_solver
 
@@ -286,7 +286,7 @@ def _hidden_index(compiled: Compiled) -> dict[str, tuple[np.ndarray, ...]]:
 
 def _active(compiled: Compiled) -> np.ndarray | None:
     """Where each action has an effect in the model: ``(A, S)`` bool (``None`` without the model)."""
-    from planner.pogsmdp_expr import evaluate
+    from planner.pogsmdp.expr import evaluate
 
     model = compiled.model
     if model is None:
@@ -317,7 +317,7 @@ def _self_progress(compiled: Compiled) -> tuple[np.ndarray | None, int | None]:
     ``serve`` sets the NPC's variable but ``join`` and ``cut`` have preconditions, so
     the queue relies on the no-self-observation rule instead).
     """
-    from planner.pogsmdp_expr import Const, evaluate, variables_of
+    from planner.pogsmdp.expr import Const, evaluate, variables_of
 
     model = compiled.model
     if model is None:
@@ -370,7 +370,7 @@ def prepare(
 
     Raises:
         ValueError: if ``kind`` is not a policy kind.
-        planner.errors.ModelError: if compiling or solving fails, or the ``mdp``
+        planner.core.errors.ModelError: if compiling or solving fails, or the ``mdp``
             compilation's states do not line up with the hidden-intent one.
     """
     if kind not in POLICY_KINDS:
@@ -656,7 +656,7 @@ def controller_factory(
 
     Raises:
         ValueError: if ``kind`` is unknown.
-        planner.errors.ModelError: if compiling or solving fails.
+        planner.core.errors.ModelError: if compiling or solving fails.
     """
     if kind not in KINDS and not kind.startswith("scripted:"):
         raise ValueError(f"unknown NPC controller {kind!r} (one of: {', '.join(KINDS)})")

@@ -172,7 +172,7 @@ def plan_for(kind: str, scenario: Any, options: PlanOptions | None = None, *, qu
 
     Raises:
         ValueError: if ``kind`` is not a policy kind.
-        planner.errors.ModelError: if compiling or solving fails.
+        planner.core.errors.ModelError: if compiling or solving fails.
     """
     plan = _PLANS.get((scenario.content_hash, kind, options))
     if plan is None:
@@ -214,7 +214,7 @@ class NamedController:
 
         Raises:
             ValueError: if the world's scenario cannot be found (:func:`scenario_for`).
-            planner.errors.ModelError: if compiling or solving fails.
+            planner.core.errors.ModelError: if compiling or solving fails.
         """
         return self._resolve(world).act(world, rng)
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from planner.pogsmdp import POGSMDPModel
+from planner.pogsmdp.model import POGSMDPModel
 from scenarios.errors import ScenarioError
 from scenarios.model_section import parse_model
 from scenarios.schema_check import validate_doc

@@ -13,9 +13,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from planner.delays import DelaySpecError, delay_from_spec
-from planner.errors import ModelError
-from planner.pogsmdp import (
+from planner.core.errors import ModelError
+from planner.pogsmdp.expr import Const, Expr, ExprError, Or, bind, parse, parse_condition
+from planner.pogsmdp.model import (
     NPC,
     Action,
     Agent,
@@ -30,7 +30,7 @@ from planner.pogsmdp import (
     RewardTerm,
     Variable,
 )
-from planner.pogsmdp_expr import Const, Expr, ExprError, Or, bind, parse, parse_condition
+from planner.timing.delays import DelaySpecError, delay_from_spec
 from scenarios.durations import DurationError, TimeBase, parse_duration
 from scenarios.source import YamlDoc
 from scenarios.templating import index_values

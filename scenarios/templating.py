@@ -19,7 +19,7 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from planner.pogsmdp_expr import ExprError, parse_number
+from planner.pogsmdp.expr import ExprError, parse_number
 from scenarios.source import YamlDoc
 
 __all__ = ["expand_indices", "index_values", "substitute_parameters"]

@@ -99,7 +99,7 @@ Cell = tuple[int, int]
 
 
 class Delay(Protocol):
-    """What the world needs from a delay distribution (``planner.delays``)."""
+    """What the world needs from a delay distribution (``planner.timing.delays``)."""
 
     def sample(self, rng: Any, size: int) -> Any:
         """``size`` delays in seconds drawn with ``rng``."""

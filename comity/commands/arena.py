@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from npc_agent.arena import ArenaConfig, run_arena
     from npc_agent.arena_stats import format_table, summarize
     from npc_agent.controller import KINDS, PlanOptions
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
 
     try:
         overrides = parse_overrides(args.set)

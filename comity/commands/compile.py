@@ -88,8 +88,8 @@ def _summary(report: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``comity compile``. Returns 0, 1 if the model cannot be written, 2 on bad input."""
-    from planner.compile import compile_model
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
+    from planner.pogsmdp.compile import compile_model
 
     if args.dt is not None and not args.dt > 0:
         return _error(f"--dt must be positive, got {args.dt}")
@@ -145,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     report["parameters"] = dict(scenario.parameters)
     if args.out:
         try:
-            from planner.pomdp_file import write_pomdp
+            from planner.io.pomdp_writer import write_pomdp
         except ImportError:  # pragma: no cover - only before the writer exists
             return _error("writing .pomdp files is not available in this install")
         try:

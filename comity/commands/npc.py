@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from comity.commands._scenario_args import ScenarioArgumentError, load_scenario_args
     from npc_agent.controller import KINDS, PlanOptions, controller_factory
     from npc_agent.remote import RemoteNPC
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
 
     if not args.url.startswith(("ws://", "wss://")):
         return _error(f"{args.url!r} is not a ws:// or wss:// URL")

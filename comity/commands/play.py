@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
 
     from comity.commands.client import _default_name, run_client
     from comity.commands.serve import build_server
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
 
     seed = args.seed if args.seed is not None else secrets.randbelow(2**31)

@@ -261,7 +261,7 @@ def _run_study(args: argparse.Namespace) -> int:
     """``comity serve --study STUDY.yaml`` (the study logic lives in :mod:`game_server.study`)."""
     from game_server.server import run_server
     from game_server.study import StudyError, build_study_server
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
 
     try:
@@ -295,7 +295,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``comity serve`` until SIGINT/SIGTERM. Returns 0, or 2 on bad input."""
     from comity.commands._scenario_args import ScenarioArgumentError, parse_overrides
     from game_server.server import run_server
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
 
     try:

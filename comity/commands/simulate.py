@@ -51,12 +51,12 @@ def _error(msg: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``comity simulate``. Returns 0, or 2 on bad input (with a message on stderr)."""
-    from planner.errors import PlannerError, ZeroProbabilityObservation
-    from planner.simulate import evaluate
+    from planner.core.errors import PlannerError, ZeroProbabilityObservation
+    from planner.core.simulate import evaluate
 
     try:
-        from planner.policy_file import read_alpha
-        from planner.pomdp_file import read_pomdp
+        from planner.io.policy_file import read_alpha
+        from planner.io.pomdp_reader import read_pomdp
     except ImportError as e:  # pragma: no cover - only before the file readers exist
         return _error(f"the .pomdp/.alpha readers are not available in this install ({e})")
 

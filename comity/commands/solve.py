@@ -53,8 +53,8 @@ def _num(x: float | None) -> float | None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``comity solve``. Returns 0, or 2 on bad input (with a message on stderr)."""
-    from planner.errors import PlannerError
-    from planner.pomdp_file import read_pomdp
+    from planner.core.errors import PlannerError
+    from planner.io.pomdp_reader import read_pomdp
     from planner.solvers import get_solver
 
     if not args.time_limit > 0:
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     except PlannerError as e:
         return _error(f"{args.model}: {e}")
     if args.policy_out:
-        from planner.policy_file import write_alpha
+        from planner.io.policy_file import write_alpha
 
         try:
             write_alpha(result.policy, args.policy_out)

@@ -3,7 +3,7 @@
 Loads the scenario (``--set`` overrides its parameters), compiles it (by default the
 POGSMDP: phase-type clocks, hidden intention), takes the NPC's policy from
 ``--policy FILE.alpha`` or solves for it (cached on disk like the NPC controllers'
-policies, :mod:`npc_agent.cache`), then runs :func:`planner.verify.verify`: the NPC's
+policies, :mod:`npc_agent.cache`), then runs :func:`planner.verify.check.verify`: the NPC's
 policy becomes part of the environment, one person's modelled behaviour is replaced
 by their best response under their own reward, and the two are compared. Prints the
 verdict, the agreement, the person's gain from deviating and the states where they
@@ -39,7 +39,7 @@ DESCRIPTION = (
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``comity verify``'s options to ``parser``."""
-    from planner.verify import AGREEMENT_THRESHOLD, EPSILON, HARM_THRESHOLD
+    from planner.verify.check import AGREEMENT_THRESHOLD, EPSILON, HARM_THRESHOLD
 
     add_scenario_arguments(parser)
     parser.add_argument("--policy", metavar="FILE.alpha", help="the NPC's policy (default: solve for it)")
@@ -196,10 +196,10 @@ def _text(rep: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``comity verify``. Returns 0 if acceptable, 1 if not, 2 on bad input."""
-    from planner.compile import compile_model
-    from planner.errors import PlannerError
-    from planner.policy_file import read_alpha
-    from planner.verify import verify
+    from planner.core.errors import PlannerError
+    from planner.io.policy_file import read_alpha
+    from planner.pogsmdp.compile import compile_model
+    from planner.verify.check import verify
 
     if not 0.0 <= args.agreement <= 1.0:
         return _error(f"--agreement must be in [0, 1], got {args.agreement}")

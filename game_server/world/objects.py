@@ -31,7 +31,7 @@ _RV: dict[int, tuple[Delay, object]] = {}
 def draw_seconds(delay: Delay, rng: np.random.Generator) -> float:
     """One delay in seconds, ``delay.sample(rng, 1)`` (negative draws clip to 0).
 
-    Delays of :mod:`planner.delays` that sample through a frozen ``scipy.stats``
+    Delays of :mod:`planner.timing.delays` that sample through a frozen ``scipy.stats``
     distribution have it built once and reused (the same draws, without rebuilding
     the distribution every call).
     """
@@ -39,7 +39,7 @@ def draw_seconds(delay: Delay, rng: np.random.Generator) -> float:
     if hit is None or hit[0] is not delay:
         rv = None
         try:
-            from planner.delays import Delay as PlannerDelay
+            from planner.timing.delays import Delay as PlannerDelay
 
             if isinstance(delay, PlannerDelay) and type(delay).sample is PlannerDelay.sample:
                 rv = delay._rv()

@@ -1,4 +1,4 @@
-"""Generators of standard POMDP models, built as :class:`planner.pomdp.POMDP` objects.
+"""Generators of standard POMDP models, built as :class:`planner.core.pomdp.POMDP` objects.
 
 * :func:`rocksample` — RockSample(n, k) of Smith & Simmons (2004).
 

@@ -10,9 +10,9 @@ import sys
 
 import numpy as np
 
-from planner.errors import PlannerError
+from planner.core.errors import PlannerError
 from planner.generators.rocksample import rocksample
-from planner.pomdp_file import write_pomdp
+from planner.io.pomdp_writer import write_pomdp
 
 __all__ = ["main"]
 

@@ -25,8 +25,8 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from planner.errors import ModelError
-from planner.pomdp import POMDP
+from planner.core.errors import ModelError
+from planner.core.pomdp import POMDP
 
 __all__ = ["ROCKSAMPLE_7_8", "rocksample"]
 

@@ -1,4 +1,4 @@
-"""POMDP solvers behind one interface (:class:`planner.interfaces.Solver`).
+"""POMDP solvers behind one interface (:class:`planner.core.interfaces.Solver`).
 
 ``SOLVERS`` maps the names ``comity solve --solver`` accepts to solver classes;
 :func:`get_solver` builds one with options.
@@ -18,8 +18,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from planner.errors import PlannerError
-from planner.interfaces import Solver
+from planner.core.errors import PlannerError
+from planner.core.interfaces import Solver
 from planner.solvers.exact import IncrementalPruningSolver
 from planner.solvers.fib import FIBSolver
 from planner.solvers.mdp import QMDPSolver, ValueIterationSolver

@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from planner.policy import AlphaVectorPolicy
-from planner.pomdp import POMDP
+from planner.core.policy import AlphaVectorPolicy
+from planner.core.pomdp import POMDP
 from planner.solvers.mdp import blind_lower_bound
 from planner.solvers.model import Prepared
 
@@ -59,7 +59,7 @@ class AlphaSet:
             A set whose vector ``a`` is "always take action ``a``", labelled with action ``a``.
 
         Raises:
-            planner.errors.ModelError: if the model is undiscounted.
+            planner.core.errors.ModelError: if the model is undiscounted.
         """
         alphas = blind_lower_bound(pomdp)
         return cls(alphas, np.arange(alphas.shape[0]))

@@ -24,10 +24,10 @@ import time
 import numpy as np
 from scipy.optimize import linprog
 
-from planner.errors import ModelError
-from planner.interfaces import Progress, SolveResult
-from planner.policy import AlphaVectorPolicy
-from planner.pomdp import POMDP
+from planner.core.errors import ModelError
+from planner.core.interfaces import Progress, SolveResult
+from planner.core.policy import AlphaVectorPolicy
+from planner.core.pomdp import POMDP
 from planner.solvers.mdp import blind_lower_bound
 from planner.solvers.model import prepare, require_discounted
 from planner.solvers.result import finish
@@ -131,7 +131,7 @@ class IncrementalPruningSolver:
         Returns the last finished iteration's vectors if time runs out mid-iteration.
 
         Raises:
-            planner.errors.ModelError: if the model is undiscounted or has more than
+            planner.core.errors.ModelError: if the model is undiscounted or has more than
                 :data:`MAX_STATES` states.
         """
         require_discounted(pomdp, self.name)

@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 
-from planner.interfaces import Progress, SolveResult
-from planner.policy import AlphaVectorPolicy
-from planner.pomdp import POMDP
+from planner.core.interfaces import Progress, SolveResult
+from planner.core.policy import AlphaVectorPolicy
+from planner.core.pomdp import POMDP
 from planner.solvers.bounds import fib_q
 from planner.solvers.mdp import blind_lower_bound
 from planner.solvers.model import prepare, require_discounted
@@ -37,7 +37,7 @@ class FIBSolver:
         """Iterate the FIB operator until it changes less than ``precision * (1 - discount)``.
 
         Raises:
-            planner.errors.ModelError: if the model is undiscounted.
+            planner.core.errors.ModelError: if the model is undiscounted.
         """
         require_discounted(pomdp, self.name)
         t0 = time.perf_counter()

@@ -15,10 +15,10 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from planner.errors import ModelError, PlannerError
-from planner.interfaces import Progress, SolveResult
-from planner.policy import AlphaVectorPolicy
-from planner.pomdp import POMDP
+from planner.core.errors import ModelError, PlannerError
+from planner.core.interfaces import Progress, SolveResult
+from planner.core.policy import AlphaVectorPolicy
+from planner.core.pomdp import POMDP
 from planner.solvers.result import finish
 
 __all__ = ["QMDPSolver", "ValueIterationSolver", "blind_lower_bound", "value_iteration"]

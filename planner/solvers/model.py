@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from planner.errors import ModelError
-from planner.pomdp import POMDP
+from planner.core.errors import ModelError
+from planner.core.pomdp import POMDP
 
 __all__ = ["Prepared", "prepare", "require_discounted"]
 

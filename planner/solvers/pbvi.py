@@ -25,8 +25,8 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from planner.interfaces import Progress, SolveResult
-from planner.pomdp import POMDP
+from planner.core.interfaces import Progress, SolveResult
+from planner.core.pomdp import POMDP
 from planner.solvers.backup import AlphaSet, backup_points
 from planner.solvers.model import Prepared, prepare, require_discounted
 from planner.solvers.result import finish
@@ -251,7 +251,7 @@ class PBVISolver(_PointBased):
         backup changed no point's value by more than ``precision * (1 - discount)``.
 
         Raises:
-            planner.errors.ModelError: if the model is undiscounted.
+            planner.core.errors.ModelError: if the model is undiscounted.
         """
         require_discounted(pomdp, self.name)
         t0 = time.perf_counter()
@@ -385,7 +385,7 @@ class PerseusSolver(_PointBased):
         """Run backup stages until time is up or a stage improves no point by ``precision * (1 - discount)``.
 
         Raises:
-            planner.errors.ModelError: if the model is undiscounted.
+            planner.core.errors.ModelError: if the model is undiscounted.
         """
         require_discounted(pomdp, self.name)
         t0 = time.perf_counter()

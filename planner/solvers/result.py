@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import time
 
-from planner.interfaces import Progress, SolveResult
-from planner.policy import AlphaVectorPolicy
+from planner.core.interfaces import Progress, SolveResult
+from planner.core.policy import AlphaVectorPolicy
 
 __all__ = ["finish"]
 

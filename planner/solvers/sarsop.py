@@ -27,8 +27,8 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from planner.interfaces import Progress, SolveResult
-from planner.pomdp import POMDP
+from planner.core.interfaces import Progress, SolveResult
+from planner.core.pomdp import POMDP
 from planner.solvers.backup import AlphaSet
 from planner.solvers.bounds import Sawtooth, fib_q
 from planner.solvers.model import Prepared, prepare, require_discounted
@@ -161,7 +161,7 @@ class SARSOPSolver:
         """Run trials until the gap at the initial belief is below ``precision`` or time is up.
 
         Raises:
-            planner.errors.ModelError: if the model is undiscounted.
+            planner.core.errors.ModelError: if the model is undiscounted.
         """
         require_discounted(pomdp, self.name)
         t0 = time.perf_counter()

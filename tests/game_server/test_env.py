@@ -98,7 +98,7 @@ def test_reset_without_seed_still_varies():
 
 
 def test_background_seats_are_filled_by_the_population_not_exposed():
-    from planner.delays import Deterministic
+    from planner.timing.delays import Deterministic
     from scenarios.source import parse_yaml
     from scenarios.world_spec import parse_world
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from game_server.world.maps import UNREACHABLE, Action, GameMap
-from planner.delays import Deterministic
+from planner.timing.delays import Deterministic
 from scenarios.errors import ScenarioError
 from scenarios.source import parse_yaml
 from scenarios.world_spec import parse_world

@@ -9,7 +9,7 @@ import pytest
 
 from game_server.world import Action, World, WorldError
 from game_server.world.rules import resolve_moves
-from planner.delays import Deterministic, Uniform
+from planner.timing.delays import Deterministic, Uniform
 from scenarios.source import parse_yaml
 from scenarios.world_spec import parse_world
 

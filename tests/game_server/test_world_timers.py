@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from game_server.world import World
-from planner.delays import Erlang, LogNormal, Uniform
+from planner.timing.delays import Erlang, LogNormal, Uniform
 from scenarios.source import parse_yaml
 from scenarios.world_spec import parse_world
 

@@ -165,7 +165,7 @@ def test_an_observation_the_model_rules_out_moves_the_belief_to_what_is_seen(ele
 )
 def test_the_npc_walks_where_the_model_moves_it_by_its_own_clock(scenario, advance):
     from npc_agent.controller import _self_progress
-    from planner.compile import compile_model
+    from planner.pogsmdp.compile import compile_model
     from scenarios.loader import load_scenario
 
     compiled = compile_model(load_scenario(scenario, with_world=False).model)
@@ -183,8 +183,8 @@ def test_the_npc_walks_where_the_model_moves_it_by_its_own_clock(scenario, advan
 
 def test_without_a_self_observation_a_wait_keeps_carrying_out_join():
     from npc_agent.controller import Plan, PlanOptions, _active, _self_progress
-    from planner.compile import compile_model
-    from planner.policy import AlphaVectorPolicy
+    from planner.core.policy import AlphaVectorPolicy
+    from planner.pogsmdp.compile import compile_model
     from scenarios.loader import load_scenario
 
     sc = load_scenario("queue")

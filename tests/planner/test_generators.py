@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.errors import ModelError
+from planner.core.errors import ModelError
 from planner.generators import ROCKSAMPLE_7_8, rocksample
 from planner.generators.__main__ import main
-from planner.pomdp_file import format_pomdp, parse_pomdp, read_pomdp
+from planner.io.pomdp_reader import parse_pomdp, read_pomdp
+from planner.io.pomdp_writer import format_pomdp
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from planner.compile import compile_model
+from planner.pogsmdp.compile import compile_model
 from scenarios.durations import DurationError, TimeBase, parse_duration
 from scenarios.errors import ScenarioError
 from scenarios.loader import list_scenarios, load_scenario, load_scenario_text

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from planner.delays import Deterministic, Uniform
+from planner.timing.delays import Deterministic, Uniform
 from scenarios.errors import ScenarioError
 from scenarios.loader import load_scenario, load_scenario_text
 from scenarios.source import parse_yaml

@@ -1,0 +1,125 @@
+"""``comity solve`` prints the bounds, writes policies and reports bad input with file and line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from comity.cli import main
+from planner.io.policy_file import read_alpha
+
+SHARED = Path(__file__).resolve().parents[4] / "shared"
+TIGER = SHARED / "benchmarks" / "Tiger.pomdp"
+
+
+@pytest.fixture
+def tiger_file() -> Path:
+    if not TIGER.exists():
+        pytest.skip(f"{TIGER} is not here")
+    return TIGER
+
+
+def test_solve_json_has_the_documented_fields(tiger_file, capsys, tmp_path):
+    out = tmp_path / "tiger.alpha"
+    code = main(
+        ["solve", str(tiger_file), "--time-limit", "10", "--precision", "0.01", "--json", "--policy-out", str(out)]
+    )
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in (
+        "solver",
+        "states",
+        "actions",
+        "observations",
+        "value_lower",
+        "value_upper",
+        "seconds",
+        "alpha_vectors",
+    ):
+        assert key in data
+    assert data["solver"] == "sarsop"
+    assert (data["states"], data["actions"], data["observations"]) == (2, 3, 2)
+    assert data["value_lower"] <= 19.372 <= data["value_upper"]
+    assert len(read_alpha(out)) == data["alpha_vectors"]
+
+
+def test_solver_without_upper_bound_prints_null(tiger_file, capsys):
+    assert main(["solve", str(tiger_file), "--solver", "perseus", "--time-limit", "2", "--json", "--quiet"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["solver"] == "perseus" and data["value_upper"] is None
+
+
+def test_progress_goes_to_stderr_and_summary_to_stdout(tiger_file, capsys):
+    assert main(["solve", str(tiger_file), "--solver", "qmdp", "--time-limit", "2"]) == 0
+    cap = capsys.readouterr()
+    assert "value at the initial belief: lower" in cap.out
+    assert "qmdp" in cap.err
+
+
+def test_malformed_file_reports_file_line_column_and_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.pomdp"
+    bad.write_text("discount: 0.9\nvalues: reward\nstates: 2\nactions: a\nobservations: o\nT: a\nnot numbers\n")
+    assert main(["solve", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"comity solve: error: {bad}:")
+    assert "Traceback" not in err
+
+
+def test_unknown_solver_exits_2_listing_the_known_ones(tiger_file, capsys):
+    assert main(["solve", str(tiger_file), "--solver", "nope"]) == 2
+    assert "unknown solver 'nope' (known: vi, qmdp" in capsys.readouterr().err
+
+
+def test_undiscounted_model_with_a_discounted_solver_exits_2(tmp_path, capsys):
+    m = tmp_path / "chain.pomdp"
+    m.write_text(
+        "discount: 1.0\nvalues: reward\nstates: 2\nactions: a\nobservations: o\n"
+        "T: a\n0 1\n0 1\nO: a\nuniform\nR: a : 0 : * : * -1\n"
+    )
+    assert main(["solve", str(m), "--solver", "sarsop"]) == 2
+    assert "needs a discount below 1" in capsys.readouterr().err
+
+
+def test_solve_runs_as_a_subprocess(tiger_file):
+    proc = subprocess.run(
+        [sys.executable, "-m", "comity", "solve", str(tiger_file), "--solver", "fib", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["solver"] == "fib"
+
+
+def test_seed_option_reaches_the_solver(tiger_file, capsys, monkeypatch):
+    import planner.solvers
+
+    seen = []
+    real = planner.solvers.get_solver
+
+    def spy(name, **options):
+        seen.append((name, options))
+        return real(name, **options)
+
+    monkeypatch.setattr(planner.solvers, "get_solver", spy)
+    assert main(["solve", str(tiger_file), "--solver", "perseus", "--seed", "7", "--time-limit", "2", "--quiet"]) == 0
+    assert seen == [("perseus", {"seed": 7})]
+
+
+def test_same_seed_gives_the_same_policy(tiger_file, tmp_path, capsys):
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"p{k}.alpha"
+        args = ["solve", str(tiger_file), "--solver", "pbvi", "--seed", "3", "--precision", "0.01", "--quiet"]
+        assert main([*args, "--policy-out", str(out)]) == 0
+        outs.append(out.read_text())
+    assert outs[0] == outs[1]
+
+
+def test_seed_for_a_deterministic_solver_exits_2(tiger_file, capsys):
+    assert main(["solve", str(tiger_file), "--solver", "qmdp", "--seed", "1"]) == 2
+    assert "comity solve: error: --seed: solver 'qmdp' takes no seed" in capsys.readouterr().err
