@@ -35,10 +35,10 @@ Decision timing: the model's step is ``dt`` seconds and the world ticks ``tick_h
 times a second, so the controller decides every ``k = max(1, round(dt * tick_hz))``
 ticks. At a decision it reads the world's observation label (``observe_symbol``),
 updates its belief with the previous action and that observation through the
-planner's own filter (:class:`planner.belief.BeliefUpdater` with the ``"resync"``
+planner's own filter (:class:`planner.core.belief.BeliefUpdater` with the ``"resync"``
 rule, the one ``comity simulate --on-zero resync`` uses; each resync is counted in
 :attr:`PolicyController.resyncs` and the decision record), and takes the action of
-the best alpha vector (:class:`planner.policy.AlphaVectorPolicy`); between decisions
+the best alpha vector (:class:`planner.core.policy.AlphaVectorPolicy`); between decisions
 it keeps executing the grounded action (:class:`npc_agent.grounding.MacroStep`). The
 first decision acts on the model's initial belief. Which grid action a decision is
 carried out as follows the scenario's declared grounding options
@@ -71,10 +71,10 @@ from game_server.world import Action, World
 from npc_agent.cache import PolicyCache, cache_key
 from npc_agent.grounding import DecisionRules, MacroStep, ObservationIndex, decision_rules
 from npc_agent.scripted import make_controller as make_scripted
-from planner.belief import BeliefUpdater
-from planner.compile import Compiled, compile_model
-from planner.errors import ModelError
-from planner.policy import AlphaVectorPolicy
+from planner.core.belief import BeliefUpdater
+from planner.core.errors import ModelError
+from planner.core.policy import AlphaVectorPolicy
+from planner.pogsmdp.compile import Compiled, compile_model
 
 if TYPE_CHECKING:
     from npc_agent.tracking import GoalTracker
@@ -200,7 +200,7 @@ def solve_cached(
         seconds, iterations, vectors, the cache key, whether it was ``cached``).
 
     Raises:
-        planner.errors.ModelError: if the solver gives no alpha-vector policy.
+        planner.core.errors.ModelError: if the solver gives no alpha-vector policy.
     """
     from planner.solvers import get_solver
 
@@ -301,7 +301,7 @@ def prepare(
 
     Raises:
         ValueError: if ``kind`` is not a policy kind.
-        planner.errors.ModelError: if compiling or solving fails, the ``mdp``
+        planner.core.errors.ModelError: if compiling or solving fails, the ``mdp``
             compilation's states do not line up with the hidden-intent one, or a
             grounding option names an event the model does not have.
     """
@@ -355,7 +355,7 @@ class PolicyController:
     Attributes:
         resyncs: this episode's belief updates that hit an observation of zero
             probability and were resynchronised (the ``"resync"`` rule of
-            :mod:`planner.belief`); also in every decision record.
+            :mod:`planner.core.belief`); also in every decision record.
         decisions: this episode's decisions so far.
     """
 
@@ -396,7 +396,7 @@ class PolicyController:
             self.tracker = GoalTracker(world, observer=self.agent_id)
 
     def update(self, belief: np.ndarray, action: int, label: str) -> tuple[np.ndarray, str]:
-        """One belief update with the world's observation label (:class:`planner.belief.BeliefUpdater`).
+        """One belief update with the world's observation label (:class:`planner.core.belief.BeliefUpdater`).
 
         Returns:
             ``(posterior, how)``: ``how`` is ``"update"``; ``"unknown"`` (a label the

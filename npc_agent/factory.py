@@ -122,7 +122,7 @@ def plan_for(
 
     Raises:
         ValueError: if ``kind`` is not a policy kind.
-        planner.errors.ModelError: if compiling or solving fails.
+        planner.core.errors.ModelError: if compiling or solving fails.
     """
     key = (scenario.content_hash, kind, options)
     plan = _PLANS.get(key)
@@ -150,7 +150,7 @@ def npc_controller(
         ValueError: if the name does not parse, a policy kind has no scenario in the
             context, or the context carries a people model (planning with one is not
             built yet; it is refused rather than ignored).
-        planner.errors.ModelError: if compiling or solving fails.
+        planner.core.errors.ModelError: if compiling or solving fails.
     """
     kind, options, preset = parse_name(name)
     if kind not in POLICY_KINDS:
@@ -172,6 +172,6 @@ def make_named_controller(name: str, context: ControllerContext) -> PolicyContro
 
     Raises:
         ValueError: see :func:`npc_controller`.
-        planner.errors.ModelError: if compiling or solving fails.
+        planner.core.errors.ModelError: if compiling or solving fails.
     """
     return npc_controller(name, context)

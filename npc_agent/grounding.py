@@ -50,10 +50,10 @@ import numpy as np
 
 from game_server.world import Action, World
 from game_server.world.maps import UNREACHABLE
-from planner.errors import ModelError
+from planner.core.errors import ModelError
 
 if TYPE_CHECKING:
-    from planner.compile import Compiled
+    from planner.pogsmdp.compile import Compiled
     from scenarios.world_grounding import ActionGrounding
 
 __all__ = ["DecisionRules", "Grounded", "MacroStep", "ObservationIndex", "decision_rules", "self_signature"]
@@ -163,7 +163,7 @@ def decision_rules(compiled: Compiled, actions: Mapping[str, ActionGrounding] | 
     Raises:
         ModelError: if a ``timed_by`` names an event the compiled model does not have.
     """
-    from planner.pogsmdp_expr import evaluate
+    from planner.pogsmdp.expr import evaluate
 
     names = tuple(compiled.pomdp.actions)
     A = len(names)

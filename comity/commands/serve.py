@@ -128,7 +128,7 @@ def seat_controllers(npc: str, people: str = "scripted:polite", scenario: Scenar
     Raises:
         ValueError: if ``npc`` or ``people`` is not a known controller, or a policy NPC
             has no scenario.
-        planner.errors.ModelError: if compiling or solving fails.
+        planner.core.errors.ModelError: if compiling or solving fails.
     """
     from game_server.controllers import SeatControllers
     from npc_agent.controller import KINDS
@@ -232,7 +232,7 @@ def _run_study(args: argparse.Namespace) -> int:
     """``comity serve --study STUDY.yaml`` (the study logic lives in :mod:`game_server.study`)."""
     from game_server.server import run_server
     from game_server.study import StudyError, build_study_server
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
 
     try:
@@ -266,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``comity serve`` until SIGINT/SIGTERM. Returns 0, or 2 on bad input."""
     from comity.commands._scenario_args import ScenarioArgumentError, parse_overrides
     from game_server.server import run_server
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
 
     try:

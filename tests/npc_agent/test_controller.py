@@ -156,8 +156,8 @@ def test_an_observation_the_model_rules_out_moves_the_belief_to_what_is_seen(ele
 def test_in_the_queue_a_wait_keeps_carrying_out_join_as_its_grounding_declares():
     from npc_agent.controller import Plan, PlanOptions
     from npc_agent.grounding import decision_rules
-    from planner.compile import compile_model
-    from planner.policy import AlphaVectorPolicy
+    from planner.core.policy import AlphaVectorPolicy
+    from planner.pogsmdp.compile import compile_model
     from scenarios.loader import load_scenario
 
     sc = load_scenario("queue")

@@ -14,8 +14,8 @@ import pytest
 from npc_agent.controller import Plan, PlanOptions, PolicyController
 from npc_agent.grounding import DecisionRules, decision_rules
 from npc_agent.population import play_episode
-from planner.compile import compile_model
-from planner.policy import AlphaVectorPolicy
+from planner.core.policy import AlphaVectorPolicy
+from planner.pogsmdp.compile import compile_model
 from scenarios.errors import ScenarioError
 from scenarios.loader import Scenario, load_scenario_text
 
