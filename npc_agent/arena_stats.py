@@ -138,7 +138,8 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
     Returns:
         ``{controllers: {kind: {metric: {mean, lo, hi, n}, "by_profile": {profile: {...}}}},
-        tests: paired_tests(records)}``.
+        tests: paired_tests(records)}``; the metrics include ``resyncs``, the NPC's belief
+        resyncs per episode (observations its model ruled out; 0 for ``reactive``).
     """
     groups = _by_kind(records)
     ctl: dict[str, Any] = {}
@@ -160,6 +161,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         mconv = [t["model"]["convergence_decision"] for r in recs for t in r["tracking"].values() if "model" in t]
         row["model_converged"] = mean_ci([c is not None for c in mconv], True)
         row["model_convergence_decision"] = mean_ci([c for c in mconv if c is not None])
+        row["resyncs"] = mean_ci([r["resyncs"] for r in recs if "resyncs" in r])  # per episode (policy NPCs)
         ctl[kind] = row
     return {"controllers": ctl, "tests": paired_tests(records)}
 
@@ -182,6 +184,7 @@ def format_table(summary: dict[str, Any]) -> str:
         ("blocking", "ticks_blocking", 1, False),
         ("blocked", "ticks_blocked", 1, False),
         ("deadlock %", "deadlock", 0, True),
+        ("resyncs", "resyncs", 2, False),
     ]
     ctl = summary["controllers"]
     profiles = sorted({p for row in ctl.values() for p in row["by_profile"]})

@@ -73,3 +73,23 @@ def test_pogsmdp_npc_is_served_in_the_queue_and_every_polite_shopper_gets_their_
         world = play(queue, queue_plan, seed)
         assert all_goals_reached(world), (seed, world.outcome()["reason"])
         assert world.agent("npc_0").served, seed
+
+
+def test_the_arena_counts_the_npcs_belief_resyncs_as_its_decision_log_shows_them(bridge, bridge_plan, tmp_path):
+    from game_server.session_log import read_log
+    from npc_agent.arena import play_arena_episode
+
+    seen = 0
+    for seed in range(30):
+        log_dir = tmp_path / str(seed)
+        rec = play_arena_episode(bridge, {"pogsmdp": bridge_plan}, "pogsmdp", "scripted:polite", seed, seed,
+                                 log_dir=str(log_dir))  # fmt: skip
+        ticks = read_log(next(log_dir.glob("*.jsonl"))).ticks
+        decisions = [t["beliefs"]["npc_0"] for t in ticks if t["beliefs"] and t["beliefs"]["npc_0"]]
+        decided = {d["tick"]: d for d in decisions}.values()  # one record per decision
+        assert rec["resyncs"] == sum(d["update"] == "resync" for d in decided), seed
+        assert rec["resyncs"] == max((d["resyncs"] for d in decided), default=0)
+        seen += rec["resyncs"]
+        if seen >= 3:
+            break
+    assert seen > 0  # the world does what the model's timing rules out, now and then
