@@ -4,7 +4,9 @@ One model, three compilations (DESIGN.md, "Time"):
 
 * ``time_model="phase", intent="hidden"`` — the POGSMDP: every event's delay becomes a
   discrete phase-type chain for the step (:func:`planner.phase_type.fit_dph`; exact
-  for a deterministic timer), and the chain's phase is part of the state;
+  for a deterministic timer; a delay that is already phase-type, an ``erlang_mixture``,
+  is its own chain observed every ``dt``, exact at every step), and the chain's phase is
+  part of the state;
 * ``time_model="memoryless"`` — the plain POMDP of the seed's section 5.4: every event
   fires with a fixed probability per step (a geometric delay with the same mean,
   ``dt / mean``, unless the event declares its own, see
@@ -117,6 +119,13 @@ def _stationary(ph: DiscretePH) -> np.ndarray:
     return occ / occ.sum()
 
 
+def _is_exact_phase_type(delay: object, max_phases: int | None) -> bool:
+    """Whether ``delay`` is a phase-type delay that compiles as its own chain (within ``max_phases``)."""
+    from planner.delays import ErlangMixture
+
+    return isinstance(delay, ErlangMixture) and (max_phases is None or delay.n_phases <= max_phases)
+
+
 def event_chain(
     event: Event, dt: float, time_model: str = "phase", max_phases: int | None = None
 ) -> tuple[Chain, dict[str, Any]]:
@@ -145,6 +154,10 @@ def event_chain(
         else:
             fit = phase_type.memoryless(event.delay, dt)
             ph, report = fit.ph, fit.report()
+    elif time_model == "phase" and _is_exact_phase_type(event.delay, max_phases):
+        # already phase-type: its own chain observed every dt is exact at every grid point
+        fit = phase_type.fit_cph(event.delay, max_phases=max(2, event.delay.n_phases)).at(dt)  # type: ignore[attr-defined]
+        ph, report = fit.ph, fit.report()
     elif time_model == "phase":
         fit = phase_type.fit_dph(event.delay, dt, max_phases=max_phases)
         ph, report = fit.ph, fit.report()

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from scipy import stats
+from scipy import special, stats
 
 from planner.errors import ModelError
 
@@ -39,6 +39,7 @@ __all__ = [
     "Deterministic",
     "Empirical",
     "Erlang",
+    "ErlangMixture",
     "Exponential",
     "Gamma",
     "LogNormal",
@@ -504,6 +505,160 @@ class Empirical(Delay):
         )
 
 
+@dataclass(frozen=True, slots=True, init=False)
+class ErlangMixture(Delay):
+    """A mixture of Erlang branches: a phase-type delay (a hyper-Erlang distribution).
+
+    With probability ``weights[j]`` the delay is an Erlang with ``k[j]`` exponential
+    stages and mean ``means[j]`` seconds (each stage at rate ``k[j] / means[j]``). It is
+    exactly the continuous phase-type distribution :meth:`phase_type` returns (``sum(k)``
+    phases, one chain per branch), so the compiler discretises it without approximation.
+    :func:`planner.timing.survival.fit_delay` fits it by EM on censored samples.
+
+    Built as ``ErlangMixture(weights, k, means)``; the fields are tuples. ``weights`` must
+    be non-negative and sum to 1 (within ``1e-6``; they are renormalised), ``k`` whole
+    numbers ``>= 1`` and ``means`` positive, all of the same length ``>= 1``.
+    """
+
+    weights: tuple[float, ...]
+    k: tuple[int, ...]
+    means: tuple[float, ...]
+    kind: ClassVar[str] = "erlang_mixture"
+
+    def __init__(self, weights: object, k: object, means: object) -> None:
+        lists = {}
+        for name, raw in (("weights", weights), ("k", k), ("means", means)):
+            if isinstance(raw, str | bytes | Mapping) or not hasattr(raw, "__iter__"):
+                raise ModelError(f"erlang_mixture delay: {name} must be a list of numbers, got {raw!r}")
+            lists[name] = list(raw)  # type: ignore[call-overload]
+        sizes = {name: len(v) for name, v in lists.items()}
+        if len(set(sizes.values())) != 1 or sizes["weights"] == 0:
+            raise ModelError(
+                "erlang_mixture delay: weights, k and means must be non-empty lists of the same length, "
+                f"got lengths {sizes}"
+            )
+        w = [_non_negative(self.kind, f"weights[{i}]", v) for i, v in enumerate(lists["weights"])]
+        total = sum(w)
+        if abs(total - 1.0) > 1e-6:
+            raise ModelError(f"erlang_mixture delay: weights must sum to 1, got {total!r}")
+        ks = []
+        for i, v in enumerate(lists["k"]):
+            x = _positive(self.kind, f"k[{i}]", v)
+            if x != int(x):
+                raise ModelError(f"erlang_mixture delay: k[{i}] must be a whole number of stages, got {v!r}")
+            ks.append(int(x))
+        ms = [_positive(self.kind, f"means[{i}]", v) for i, v in enumerate(lists["means"])]
+        _set(self, "weights", tuple(x / total for x in w))
+        _set(self, "k", tuple(ks))
+        _set(self, "means", tuple(ms))
+
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = np.asarray(self.k, dtype=np.float64)
+        return np.asarray(self.weights), k, k / np.asarray(self.means)
+
+    @property
+    def n_phases(self) -> int:
+        """The number of phases of the chain, ``sum(k)``."""
+        return int(sum(self.k))
+
+    def phase_type(self) -> object:
+        """Return the equivalent :class:`planner.phase_type.ContinuousPH` (``sum(k)`` phases).
+
+        Branch ``j`` is a chain of ``k[j]`` phases at rate ``k[j] / means[j]``, entered at
+        its first phase with probability ``weights[j]``; only its last phase exits.
+        """
+        from planner.phase_type import ContinuousPH
+
+        w, _, rates = self._arrays()
+        K = self.n_phases
+        alpha = np.zeros(K)
+        S = np.zeros((K, K))
+        i = 0
+        for wj, kj, rj in zip(w, self.k, rates, strict=True):
+            alpha[i] = wj
+            for s in range(kj):
+                S[i + s, i + s] = -rj
+                if s + 1 < kj:
+                    S[i + s, i + s + 1] = rj
+            i += kj
+        return ContinuousPH(alpha, S)
+
+    def mean(self) -> float:
+        """Return ``sum_j weights[j] * means[j]``."""
+        return float(np.dot(self.weights, self.means))
+
+    def var(self) -> float:
+        """Return ``E[X**2] - mean**2``."""
+        m = self.mean()
+        return max(self.moment(2) - m * m, 0.0)
+
+    def moment(self, k: int) -> float:
+        """Return ``sum_j weights[j] * Gamma(k_j + k) / (Gamma(k_j) rate_j**k)``.
+
+        Raises:
+            ModelError: if ``k`` is not an integer >= 1.
+        """
+        _check_order(k)
+        w, kk, rates = self._arrays()
+        logs = special.gammaln(kk + k) - special.gammaln(kk) - k * np.log(rates)
+        return float(np.dot(w, np.exp(logs)))
+
+    def cdf(self, t: object) -> np.ndarray:
+        """Return ``sum_j weights[j] * P(Erlang_j <= t)`` for each ``t``, shaped like ``t``."""
+        return 1.0 - self.sf(t)
+
+    def sf(self, t: object) -> np.ndarray:
+        """Return ``sum_j weights[j] * P(Erlang_j > t)`` (regularised upper incomplete gamma)."""
+        x = np.asarray(t, dtype=np.float64)
+        w, kk, rates = self._arrays()
+        xs = np.clip(x, 0.0, None)[..., None]
+        out = (w * special.gammaincc(kk, rates * xs)).sum(axis=-1)
+        return np.where(x < 0.0, 1.0, np.clip(out, 0.0, 1.0))
+
+    def pdf(self, t: object) -> np.ndarray:
+        """Return the density at each ``t`` (seconds), shaped like ``t``."""
+        x = np.asarray(t, dtype=np.float64)
+        w, kk, rates = self._arrays()
+        xs = np.clip(x, 0.0, None)[..., None]
+        dens = (w * stats.gamma.pdf(xs, a=kk, scale=1.0 / rates)).sum(axis=-1)
+        return np.where(x < 0.0, 0.0, dens)
+
+    def quantile(self, p: object) -> np.ndarray:
+        """Return the ``t`` with ``P(X <= t) = p`` for each ``p`` (bisection on the CDF).
+
+        Raises:
+            ModelError: if some ``p`` is outside ``[0, 1]``.
+        """
+        q = _check_probabilities(p)
+        flat = q.reshape(-1)
+        _, kk, rates = self._arrays()
+        hi = np.full(flat.shape, float(np.max(stats.gamma.isf(1e-15, a=kk, scale=1.0 / rates))))
+        lo = np.zeros(flat.shape)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            below = self.cdf(mid) < flat
+            lo = np.where(below, mid, lo)
+            hi = np.where(below, hi, mid)
+            if np.all(hi - lo <= 1e-12 * np.maximum(hi, 1e-300)):
+                break
+        out = np.where(flat >= 1.0, np.inf, hi)
+        return out.reshape(q.shape)
+
+    def sample(self, rng: np.random.Generator, size: int | tuple[int, ...] = 1) -> np.ndarray:
+        """Draw a branch by ``weights``, then its Erlang (a gamma with integer shape)."""
+        shape = (size,) if isinstance(size, int | np.integer) else tuple(size)
+        w, kk, rates = self._arrays()
+        branch = rng.choice(w.size, size=shape, p=w)
+        return rng.gamma(kk[branch], 1.0 / rates[branch])
+
+    def describe(self) -> str:
+        """Return e.g. ``"erlang mixture 0.3 x erlang-1 (mean 1 s) + 0.7 x erlang-4 (mean 6 s) (mean 4.5 s, cv 0.6)"``."""
+        parts = " + ".join(
+            f"{_fmt(w)} x erlang-{k} (mean {_fmt(m)} s)" for w, k, m in zip(self.weights, self.k, self.means, strict=True)
+        )
+        return f"erlang mixture {parts} ({self._summary()})"
+
+
 # --------------------------------------------------------------------------- specs
 #: ``dist`` name -> (class, required keys in constructor order).
 DELAY_KINDS: dict[str, tuple[type[Delay], tuple[str, ...]]] = {
@@ -515,6 +670,7 @@ DELAY_KINDS: dict[str, tuple[type[Delay], tuple[str, ...]]] = {
     "weibull": (Weibull, ("shape", "scale")),
     "lognormal": (LogNormal, ("mu", "sigma")),
     "empirical": (Empirical, ("samples",)),
+    "erlang_mixture": (ErlangMixture, ("weights", "k", "means")),
 }
 
 
@@ -524,7 +680,8 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     Times are seconds (the scenario loader converts ticks first). Accepted keys per
     ``dist``: ``deterministic``: value; ``exponential``: mean; ``uniform``: low, high;
     ``erlang``: k, mean; ``gamma``: shape, scale; ``weibull``: shape, scale;
-    ``lognormal``: mu, sigma *or* mean, cv; ``empirical``: samples (a list).
+    ``lognormal``: mu, sigma *or* mean, cv; ``empirical``: samples (a list);
+    ``erlang_mixture``: weights, k, means (three lists of one length: a phase-type delay).
 
     Args:
         spec: the mapping.
@@ -564,6 +721,8 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
             if isinstance(samples, str | bytes | Mapping) or not hasattr(samples, "__iter__"):
                 raise ModelError(f"empirical delay: samples must be a list of numbers, got {samples!r}")
             return Empirical(tuple(samples))  # type: ignore[arg-type]
+        if dist == "erlang_mixture":
+            return ErlangMixture(*values)
         return cls(*values)  # type: ignore[call-arg]
     except DelaySpecError:
         raise

@@ -35,12 +35,14 @@ from scenarios.durations import DurationError, TimeBase, parse_duration
 from scenarios.source import YamlDoc
 from scenarios.templating import index_values
 
-__all__ = ["TIME_KEYS", "parse_delay", "parse_model"]
+__all__ = ["LIST_TIME_KEYS", "TIME_KEYS", "parse_delay", "parse_model"]
 
 PathT = tuple[str | int, ...]
 
 #: Keys of a delay mapping whose values are durations.
 TIME_KEYS = ("value", "mean", "low", "high", "scale")
+#: Keys of a delay mapping that hold lists of durations.
+LIST_TIME_KEYS = ("samples", "means")
 
 _PROB_TOL = 1e-6
 
@@ -93,7 +95,7 @@ def parse_delay(ctx_doc: YamlDoc, raw: Any, path: PathT, base: TimeBase) -> obje
         for k, v in raw.items():
             if k in TIME_KEYS:
                 spec[k] = dur(v, path + (k,))
-            elif k == "samples":
+            elif k in LIST_TIME_KEYS and isinstance(v, list):
                 spec[k] = [dur(x, path + (k, i)) for i, x in enumerate(v)]
             else:
                 spec[k] = v
