@@ -130,7 +130,7 @@ class DelaySample:
         bad = np.flatnonzero(~np.isfinite(d) | (d < 0.0))
         if bad.size:
             i = int(bad[0])
-            raise ValueError(f"DelaySample: durations[{i}] = {d[i]!r} must be a finite number of seconds >= 0")
+            raise ValueError(f"DelaySample: durations[{i}] = {float(d[i])!r} must be a finite number of seconds >= 0")
         object.__setattr__(self, "durations", d)
         object.__setattr__(self, "observed", o)
 

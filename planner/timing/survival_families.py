@@ -288,9 +288,16 @@ def _theta_of(fit_w: tuple[float, ...], fit_rates: tuple[float, ...]) -> np.ndar
 
 
 def fit_structure(observed: np.ndarray, censored: np.ndarray, k: tuple[int, ...]) -> FamilyFit:
-    """The Erlang mixture of structure ``k`` fitted by EM (``n_params = 2 len(k) - 1``)."""
+    """The Erlang mixture of structure ``k`` fitted by EM.
+
+    ``n_params = 3 M - 1`` for ``M`` branches: ``M - 1`` weights, ``M`` rates and the
+    ``M`` stage counts, which are chosen from the data too (a single Erlang counts as
+    two parameters, like the gamma it is a special case of). Counting the stage counts
+    keeps the search over structures from beating the nested exponential on
+    exponential data by chance.
+    """
     em = em_erlang_mixture(observed, censored, k, max_iter=300, tol=1e-8)
-    return FamilyFit(phase_type_family(k), _theta_of(em.weights, em.rates), em.loglik, 2 * len(k) - 1)
+    return FamilyFit(phase_type_family(k), _theta_of(em.weights, em.rates), em.loglik, 3 * len(k) - 1)
 
 
 def fit_phase_type(
@@ -314,7 +321,7 @@ def fit_phase_type(
         score: higher is better; by default minus AIC, ``2 * loglik - 2 * n_params``.
 
     Returns:
-        The best structure's fit (``n_params = 2 M - 1``).
+        The best structure's fit (``n_params = 3 M - 1``, see :func:`fit_structure`).
     """
     best: FamilyFit | None = None
     best_score = -math.inf
