@@ -33,7 +33,9 @@ def draw_seconds(delay: Delay, rng: np.random.Generator) -> float:
 
     Delays of :mod:`planner.delays` that sample through a frozen ``scipy.stats``
     distribution have it built once and reused (the same draws, without rebuilding
-    the distribution every call).
+    the distribution every call). The others draw through their own ``sample``: a
+    phase-type ``erlang_mixture`` picks a branch by its weights, then draws that
+    branch's Erlang (``tests/scenarios/test_delay_erlang_mixture.py``).
     """
     hit = _RV.get(id(delay))
     if hit is None or hit[0] is not delay:
