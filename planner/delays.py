@@ -654,7 +654,8 @@ class ErlangMixture(Delay):
     def describe(self) -> str:
         """Return e.g. ``"erlang_mixture 0.3 x erlang-1 (mean 1 s) + 0.7 x erlang-4 (mean 6 s) (mean 4.5 s, cv 0.765)"``."""
         parts = " + ".join(
-            f"{_fmt(w)} x erlang-{k} (mean {_fmt(m)} s)" for w, k, m in zip(self.weights, self.k, self.means, strict=True)
+            f"{_fmt(w)} x erlang-{k} (mean {_fmt(m)} s)"
+            for w, k, m in zip(self.weights, self.k, self.means, strict=True)
         )
         return f"erlang_mixture {parts} ({self._summary()})"
 
