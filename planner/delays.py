@@ -652,7 +652,10 @@ class ErlangMixture(Delay):
         return rng.gamma(kk[branch], 1.0 / rates[branch])
 
     def describe(self) -> str:
-        """Return e.g. ``"erlang_mixture 0.3 x erlang-1 (mean 1 s) + 0.7 x erlang-4 (mean 6 s) (mean 4.5 s, cv 0.765)"``."""
+        """Return a line with each branch and the mixture's mean and cv.
+
+        E.g. ``"erlang_mixture 0.3 x erlang-1 (mean 1 s) + 0.7 x erlang-4 (mean 6 s) (mean 4.5 s, cv 0.765)"``.
+        """
         parts = " + ".join(
             f"{_fmt(w)} x erlang-{k} (mean {_fmt(m)} s)"
             for w, k, m in zip(self.weights, self.k, self.means, strict=True)
