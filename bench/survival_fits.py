@@ -79,7 +79,8 @@ def _row(
     }
 
 
-def _plot(panels: list[tuple[str, Delay, DelaySample, DelayFit]], path: Path) -> None:
+def _write_plot(panels: list[tuple[str, Delay, DelaySample, DelayFit]], path: Path) -> None:
+    """One panel per truth: its KM curve, the truth, the fit and the fit that ignores censoring."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -102,8 +103,10 @@ def _plot(panels: list[tuple[str, Delay, DelaySample, DelayFit]], path: Path) ->
     np.atleast_1d(axes)[0].set_ylabel("P(delay > t)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -141,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fitted {name}", file=sys.stderr)
     elapsed = time.perf_counter() - t_all
     if panels:
-        _plot(panels, args.out)
+        _write_plot(panels, args.out)
     if args.json:
         json.dump(rows, sys.stdout, indent=1)
         print()
