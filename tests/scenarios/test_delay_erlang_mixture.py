@@ -80,3 +80,23 @@ def test_a_bad_mixture_is_an_error_naming_file_line_and_field(door, field, words
     assert err.file == "elevator_ph.yaml" and err.line > 0
     assert "door_closes" in err.path and field in err.path, str(err)
     assert words in err.message, str(err)
+
+
+def test_every_fitted_delay_spec_loads_in_a_scenario_as_the_fit():
+    import json
+
+    from planner.delays import Gamma
+    from planner.timing.survival import DelaySample, fit_candidates
+
+    rng = np.random.default_rng(3)
+    x, c = Gamma(2.0, 1.5).sample(rng, 300), rng.exponential(6.0, 300)
+    fits = fit_candidates(DelaySample(np.minimum(x, c), x <= c))
+    assert len(fits) == 6
+    for fit in fits:
+        spec = fit.delay_spec()
+        json.dumps(fit.report())  # JSON-ready
+        loaded = load_scenario_text(text(exits=json.dumps(spec)), "fitted.yaml")
+        delay = {e.name: e for e in loaded.model.events}["passenger_exits"].delay
+        assert delay.kind == spec["dist"]
+        assert math.isclose(delay.mean(), fit.delay().mean(), rel_tol=1e-8), fit.family
+        assert math.isclose(delay.mean(), fit.mean, rel_tol=0.02), fit.family
