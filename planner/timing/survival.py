@@ -414,8 +414,8 @@ def _fit_raw(
         count = int(min(max(sample.n_observed, 10), _EMPIRICAL_POINTS))
         params: dict[str, float | list[float]] = {
             "samples": [float(v) for v in curve.quantiles(count)],
-            "times": [float(v) for v in curve.times[1:]],
-            "survival": [float(v) for v in curve.surv[1:]],
+            "times": [float(v) for v in times],
+            "survival": [float(v) for v in surv],
             "tail_mean": curve.tail_mean,
         }
         steps = int(times.size) + (1 if curve.surv[-1] > 0 else 0)

@@ -63,13 +63,16 @@ class Family:
 
     def loglik(self, theta: np.ndarray, observed: np.ndarray, censored: np.ndarray) -> float:
         """The censored log-likelihood at ``theta`` (``-inf`` where it is not finite)."""
-        with np.errstate(all="ignore"):
-            if self.total is not None:
-                value = self.total(theta, observed, censored)
-                return value if math.isfinite(value) else -math.inf
-            total = float(np.sum(self.logpdf(observed, theta))) if observed.size else 0.0
-            if censored.size:
-                total += float(np.sum(self.logsf(censored, theta)))
+        try:
+            with np.errstate(all="ignore"):
+                if self.total is not None:
+                    total = self.total(theta, observed, censored)
+                else:
+                    total = float(np.sum(self.logpdf(observed, theta))) if observed.size else 0.0
+                    if censored.size:
+                        total += float(np.sum(self.logsf(censored, theta)))
+        except (OverflowError, ValueError, ZeroDivisionError):  # parameters far outside the data's range
+            return -math.inf
         return total if math.isfinite(total) else -math.inf
 
 
@@ -234,6 +237,12 @@ def fit_family(family: Family, observed: np.ndarray, censored: np.ndarray) -> Fa
     ll = family.loglik(theta, observed, censored)
     if not math.isfinite(ll) or np.any(np.abs(theta) > 50.0):
         return None
+    try:
+        mean = family.mean(theta)
+    except (OverflowError, ValueError, ZeroDivisionError):
+        return None
+    if not (math.isfinite(mean) and mean > 0.0):
+        return None
     return FamilyFit(family, theta, ll, theta.size)
 
 
@@ -342,13 +351,14 @@ def fit_phase_type(
 # --------------------------------------------------------------------------- empirical
 @dataclass(frozen=True, slots=True)
 class EmpiricalCurve:
-    """The Kaplan–Meier curve as a distribution: linear between event times, then a tail.
+    """The Kaplan–Meier curve as a distribution: piecewise linear, then a tail.
 
     ``S`` falls linearly from ``surv[i-1]`` at ``times[i-1]`` to ``surv[i]`` at
-    ``times[i]`` (with ``times[0] = 0``, ``surv[0] = 1``), so the density is the KM jump
-    spread over the gap before it. If the curve ends above 0 (the longest delays were
-    censored), the remaining mass ``surv[-1]`` leaves exponentially with the sample's
-    exponential mean ``tail_mean``.
+    ``times[i]`` (``times[0] = 0``, ``surv[0] = 1``; the knots are made by
+    :func:`fit_empirical`, each KM jump spread over a window around its event time), so
+    it has a density. If the curve ends above 0 (the longest delays were censored), the
+    remaining mass ``surv[-1]`` leaves exponentially with the sample's exponential mean
+    ``tail_mean``.
     """
 
     times: np.ndarray
@@ -396,14 +406,30 @@ class EmpiricalCurve:
 
 
 def fit_empirical(km_times: np.ndarray, km_surv: np.ndarray, tail_mean: float) -> EmpiricalCurve:
-    """The :class:`EmpiricalCurve` of a Kaplan–Meier curve (event times and survival after each)."""
-    times = np.concatenate([[0.0], np.asarray(km_times, dtype=np.float64)])
-    surv = np.concatenate([[1.0], np.asarray(km_surv, dtype=np.float64)])
-    if times.size > 1 and times[1] <= 0.0:  # an event at time 0: keep the curve a function
-        times, surv = times[1:], surv[1:]
-        times = np.concatenate([[0.0], np.maximum(times, 1e-12)])
+    """The :class:`EmpiricalCurve` of a Kaplan–Meier curve (event times and survival after each).
+
+    The KM jump at ``t_i`` is spread evenly over the window between the midpoints to its
+    neighbours (the first window as wide on the left as on the right, from 0 at the
+    least; the last as wide on the right as on the left), so the curve keeps the KM
+    curve's mean where the event times are evenly spaced (delays logged at tick
+    resolution) instead of moving every jump half a gap earlier.
+    """
+    t = np.asarray(km_times, dtype=np.float64)
+    sv = np.asarray(km_surv, dtype=np.float64)
+    if t.size == 1:
+        half = 0.5 * max(float(t[0]), 1e-12)
+        knots = np.array([t[0] - half, t[0] + half])
+    else:
+        mids = 0.5 * (t[1:] + t[:-1])
+        knots = np.concatenate([[t[0] - (mids[0] - t[0])], mids, [t[-1] + (t[-1] - mids[-1])]])
+    knots[0] = max(float(knots[0]), 0.0)
+    surv = np.concatenate([[1.0], sv])
+    if knots[0] > 0.0:
+        knots = np.concatenate([[0.0], knots])
         surv = np.concatenate([[1.0], surv])
-    return EmpiricalCurve(times, surv, max(float(tail_mean), 1e-12))
+    if knots[1] <= knots[0]:  # a zero-width first window (an event at time 0)
+        knots[1] = knots[0] + 1e-12
+    return EmpiricalCurve(knots, surv, max(float(tail_mean), 1e-12))
 
 
 #: Every family :func:`planner.timing.survival.fit_candidates` tries by default.

@@ -253,3 +253,29 @@ def test_delay_spec_and_delay_agree_for_every_family():
         t = np.array([0.5, 2.0, 5.0])
         assert np.max(np.abs(d.sf(t) - fit.sf(t))) < 0.02
         assert fit.report()["spec"] == spec
+
+
+def test_degenerate_samples_fit_without_error():
+    # every delay the same: the two-parameter families degenerate; what is left is near-deterministic
+    same = fit_delay(DelaySample([2.0] * 10, [True] * 10))
+    assert same.mean == pytest.approx(2.0, rel=1e-3)
+    assert same.delay().var() < 0.01
+    # zeros (fired the tick they were enabled), tiny and huge scales
+    assert fit_delay(DelaySample([0, 0, 0.25, 0.5, 1, 2, 3], [True] * 7)).mean > 0
+    for scale in (1e-4, 1e5):
+        fit = fit_delay(DelaySample(scale * np.array([1.0, 2.0, 3.0, 5.0, 10.0]), [True] * 5))
+        assert fit.mean == pytest.approx(4.2 * scale, rel=0.05)
+
+
+def test_the_empirical_curve_keeps_the_mean_of_delays_logged_at_tick_resolution():
+    rng = np.random.default_rng(6)
+    x = np.ceil(rng.uniform(1.0, 3.0, 4000) * 4.0) / 4.0  # 4 Hz ticks: many ties
+    fit = fit_delay(DelaySample(x, np.ones(x.size, bool)), families=["empirical"])
+    assert fit.mean == pytest.approx(x.mean(), abs=0.02)
+    assert fit.delay().mean() == pytest.approx(x.mean(), abs=0.02)
+
+
+def test_few_heavily_censored_delays_give_a_wide_interval():
+    s = DelaySample(np.arange(1.0, 21.0), np.array([True] * 5 + [False] * 15))
+    fit = fit_delay(s, families=["exponential", "weibull", "gamma"])
+    assert fit.mean_ci is not None and fit.mean_ci[1] / fit.mean_ci[0] > 4.0
