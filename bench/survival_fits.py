@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.delays import Delay, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
+from planner.timing.delays import Delay, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
 from planner.timing.survival import DelayFit, DelaySample, fit_delay, kaplan_meier
 
 __all__ = ["TRUTHS", "censor_mean_for", "draw", "main"]

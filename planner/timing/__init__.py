@@ -1,6 +1,8 @@
-"""Timing: how long until things happen, and what data say about it.
+"""Time: delay distributions (``delays``) and the phase-type chains that stand in for them
+(``phase_type``), fitted per time step (``ph_fit``) or in continuous time (``ph_cph``);
+and what data say about delays: :mod:`planner.timing.survival` fits person-event delays
+from right-censored samples (Kaplan–Meier, parametric maximum likelihood, phase-type EM
+in :mod:`planner.timing.ph_em`, model choice).
 
-:mod:`planner.timing.survival` fits person-event delays from right-censored samples
-(Kaplan–Meier, parametric maximum likelihood, phase-type EM, model choice);
-:mod:`planner.timing.ph_em` holds the EM for Erlang mixtures it uses.
+Imports only :mod:`planner.core`.
 """

@@ -11,8 +11,8 @@ from scipy import stats
 
 from game_server.world import World
 from game_server.world.objects import draw_seconds
-from planner.compile import compile_model
-from planner.delays import ErlangMixture
+from planner.pogsmdp.compile import compile_model
+from planner.timing.delays import ErlangMixture
 from scenarios.errors import ScenarioError
 from scenarios.loader import load_scenario_text
 
@@ -85,7 +85,7 @@ def test_a_bad_mixture_is_an_error_naming_file_line_and_field(door, field, words
 def test_every_fitted_delay_spec_loads_in_a_scenario_as_the_fit():
     import json
 
-    from planner.delays import Gamma
+    from planner.timing.delays import Gamma
     from planner.timing.survival import DelaySample, fit_candidates
 
     rng = np.random.default_rng(3)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.delays import ErlangMixture, LogNormal
+from planner.timing.delays import ErlangMixture, LogNormal
 from planner.timing.ph_em import censored_loglik, em_erlang_mixture, structures
 
 

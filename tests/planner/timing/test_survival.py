@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.delays import Delay, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
+from planner.timing.delays import Delay, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
 from planner.timing.survival import (
     DelayFit,
     DelaySample,
