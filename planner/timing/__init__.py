@@ -1,5 +1,8 @@
 """Time: delay distributions (``delays``) and the phase-type chains that stand in for them
-(``phase_type``), fitted per time step (``ph_fit``) or in continuous time (``ph_cph``).
+(``phase_type``), fitted per time step (``ph_fit``) or in continuous time (``ph_cph``);
+and what data say about delays: :mod:`planner.timing.survival` fits person-event delays
+from right-censored samples (Kaplan–Meier, parametric maximum likelihood, phase-type EM
+in :mod:`planner.timing.ph_em`, model choice).
 
 Imports only :mod:`planner.core`.
 """
