@@ -428,8 +428,7 @@ class PolicyController:
                         b[g] = 0.0
             z = b.sum()
             b = b / z if z > 0 else belief
-        policy = self.plan.policy
-        return policy.action(b), policy.value(b)
+        return self.plan.policy.action_value(b)
 
     def decide(self, world: World) -> dict[str, Any]:
         """Make one decision now: observe, update, choose, ground (also records ``last_decision``)."""

@@ -153,6 +153,11 @@ class BeliefUpdater:
             raise ModelError(f"belief must have shape {want} with S={self._S}, got {arr.shape}")
         return arr
 
+    @staticmethod
+    def _check_one(i: int, n: int, kind: str) -> None:
+        if not 0 <= i < n:
+            raise ModelError(f"{kind} index {i} out of range: the model has {n} {kind}s")
+
     def _check_index(self, idx: np.ndarray, n: int, kind: str) -> None:
         if idx.size and (idx.min() < 0 or idx.max() >= n):
             bad = int(idx[(idx < 0) | (idx >= n)][0])
@@ -173,7 +178,7 @@ class BeliefUpdater:
             ModelError: if the belief has the wrong shape or the action is out of range.
         """
         b = self._check_belief(belief, 1)
-        self._check_index(np.asarray([action]), self._A, "action")
+        self._check_one(int(action), self._A, "action")
         return self._TT[action] @ b
 
     def observation_probabilities(self, belief: np.ndarray, action: int | np.ndarray) -> np.ndarray:
@@ -193,7 +198,7 @@ class BeliefUpdater:
         if arr.ndim == 1:
             b = self._check_belief(arr, 1)
             a = int(action)
-            self._check_index(np.asarray([a]), self._A, "action")
+            self._check_one(a, self._A, "action")
             return self.pomdp.O[a].T @ (self._TT[a] @ b)
         B = self._check_belief(arr, 2)
         acts = self._actions_for(B.shape[0], action)
@@ -257,8 +262,8 @@ class BeliefUpdater:
         rule = self.on_zero if on_zero is None else _check_on_zero(on_zero)
         b = self._check_belief(belief, 1)
         a, o = int(action), int(observation)
-        self._check_index(np.asarray([a]), self._A, "action")
-        self._check_index(np.asarray([o]), self._Z, "observation")
+        self._check_one(a, self._A, "action")
+        self._check_one(o, self._Z, "observation")
         new = self._matrix(a, o) @ b
         total = new.sum()
         if total > 0:

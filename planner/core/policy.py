@@ -81,6 +81,21 @@ class AlphaVectorPolicy:
         self._check(b)
         return float(np.max(self.alphas @ b))
 
+    def action_value(self, belief: np.ndarray) -> tuple[int, float]:
+        """The recommended action and the value at one belief ``(S,)``, from one product.
+
+        The same as ``(action(belief), value(belief))`` (a tie goes to the lowest-index
+        vector) at the cost of one ``(K, S) @ (S,)`` product: a live controller's choice.
+
+        Raises:
+            ModelError: if the belief does not have ``S`` entries.
+        """
+        b = np.asarray(belief, dtype=np.float64)
+        self._check(b)
+        vals = self.alphas @ b
+        j = int(np.argmax(vals))
+        return int(self.alpha_actions[j]), float(vals[j])
+
     def values(self, beliefs: np.ndarray) -> np.ndarray:
         """Value estimates for ``(N, S)`` beliefs."""
         b = np.atleast_2d(beliefs)

@@ -48,6 +48,17 @@ def test_the_chosen_vector_attains_the_value_estimate():
         assert p.alphas[p.best(b)[0]] @ b == pytest.approx(p.value(b), abs=1e-12)
 
 
+def test_action_value_is_action_and_value_in_one_product():
+    rng = np.random.default_rng(5)
+    p = AlphaVectorPolicy(rng.standard_normal((30, 40)), rng.integers(0, 3, size=30))
+    for b in rng.dirichlet(np.ones(40), size=50):
+        assert p.action_value(b) == (p.action(b), p.value(b))
+    t = tied_policy()
+    assert t.action_value(np.array([1.0, 0.0])) == (2, 1.0)  # the tie goes to the lowest index here too
+    with pytest.raises(ModelError, match="belief has 3 entries"):
+        t.action_value(np.ones(3) / 3)
+
+
 def test_a_belief_of_the_wrong_length_is_refused():
     with pytest.raises(ModelError, match="belief has 3 entries, the policy's vectors have 2"):
         tied_policy().action(np.ones(3) / 3)
