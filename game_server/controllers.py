@@ -39,6 +39,13 @@ Factories come from two places:
   asked-for kind is loaded (``scripted:polite`` imports ``npc_agent.scripted`` and
   nothing another entry point would pull in).
 
+Building on the contract: a people model (an overlay of fitted person behaviour
+the NPC plans with) travels in ``ControllerContext.people_model`` and the NPC
+factory compiles with it; a population of scripted players is a set of names (or
+factories registered by kind) per seat; a persistent world that hands a seat to a
+scenario's policy when an encounter starts builds the controller with that
+scenario in the context and gives it the encounter's ``World``.
+
 **Seat filling** (:class:`SeatControllers`): a server instance (or a study
 condition) is given the controller names for its NPC seats and its other seats,
 with the scenario and people model to build them with; it builds a controller by

@@ -110,7 +110,8 @@ def plan_for(
 
     A cache, not a registry: the key is the scenario's content hash, the kind and the
     exact options, and the value is what :func:`npc_agent.controller.prepare` returns
-    for them (itself cached on disk), so a second call costs nothing.
+    for them (itself cached on disk), so a second call costs nothing. (Planning with a
+    people model will add the model's own hash to this key and to the disk cache's.)
 
     Args:
         kind: a policy kind.
