@@ -16,9 +16,20 @@ says it cannot happen) is handled by the ``on_zero`` rule:
 * ``"raise"`` (default): raise :class:`~planner.core.errors.ZeroProbabilityObservation`
   naming the offending batch rows; never return NaN;
 * ``"keep"``: keep the prior belief for those rows;
-* ``"reset"``: restart those rows from the model's initial belief.
+* ``"reset"``: restart those rows from the model's initial belief;
+* ``"resync"``: mix the prediction ``b @ T[a]`` with a small uniform part before
+  conditioning on the observation, so the belief moves to the states that agree with
+  what was seen instead of staying where the model expected it. Since the
+  observation had probability zero after ``b``, the prediction is zero wherever the
+  observation is possible, and the result is the observation's likelihood column
+  ``O[a][:, o]`` normalised, whatever the size of the uniform part. This is the live
+  NPC's rule: the world did something the model's timing rules out (the player
+  crossed the bridge a step early) and the NPC must follow what it sees, its own
+  position above all. If no state at all gives the observation after the action,
+  the row is the prediction.
 
-The ``*_flagged`` methods return which rows hit that case.
+The ``*_flagged`` methods return which rows hit that case (and, for ``"resync"``,
+which of them were resynchronised rather than left at the prediction).
 """
 
 from __future__ import annotations
@@ -35,8 +46,9 @@ from planner.core.pomdp import POMDP
 __all__ = ["BatchBeliefUpdate", "BeliefUpdate", "BeliefUpdater", "OnZero"]
 
 #: What to do with an observation of zero probability.
-OnZero = Literal["raise", "keep", "reset"]
-_ON_ZERO = ("raise", "keep", "reset")
+OnZero = Literal["raise", "keep", "reset", "resync"]
+_ON_ZERO = ("raise", "keep", "reset", "resync")
+_RESYNC_MIX = 1e-3  # the uniform mass of "resync" (it cancels out; kept for bit-identical beliefs)
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,11 +58,15 @@ class BeliefUpdate:
     Attributes:
         belief: the new belief, shape ``(S,)``.
         zero_probability: ``True`` if the observation was impossible under the model
-            and ``belief`` is the kept prior or the reset initial belief.
+            and ``belief`` is the kept prior, the reset initial belief, or (``"resync"``)
+            the resynchronised belief or the prediction.
+        resynced: ``True`` if the ``"resync"`` rule moved the belief to states that
+            give the observation (``False`` where no state gives it: the prediction).
     """
 
     belief: np.ndarray
     zero_probability: bool
+    resynced: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,11 +76,15 @@ class BatchBeliefUpdate:
     Attributes:
         beliefs: the new beliefs, shape ``(N, S)``.
         zero_rows: boolean mask of shape ``(N,)``; ``True`` where the observation was
-            impossible and the row holds the kept prior or the initial belief.
+            impossible and the row holds the kept prior, the initial belief or (``"resync"``)
+            the resynchronised belief or the prediction.
+        resynced_rows: boolean mask ``(N,)``; ``True`` where the ``"resync"`` rule moved the
+            row to states that give the observation (``None`` unless the rule was ``"resync"``).
     """
 
     beliefs: np.ndarray
     zero_rows: np.ndarray
+    resynced_rows: np.ndarray | None = None
 
 
 class BeliefUpdater:
@@ -76,7 +96,8 @@ class BeliefUpdater:
             docstring); each call may override it.
 
     Raises:
-        ModelError: if ``on_zero`` is not one of ``"raise"``, ``"keep"``, ``"reset"``.
+        ModelError: if ``on_zero`` is not one of ``"raise"``, ``"keep"``, ``"reset"``,
+            ``"resync"``.
     """
 
     def __init__(self, pomdp: POMDP, on_zero: OnZero = "raise") -> None:
@@ -132,6 +153,11 @@ class BeliefUpdater:
             raise ModelError(f"belief must have shape {want} with S={self._S}, got {arr.shape}")
         return arr
 
+    @staticmethod
+    def _check_one(i: int, n: int, kind: str) -> None:
+        if not 0 <= i < n:
+            raise ModelError(f"{kind} index {i} out of range: the model has {n} {kind}s")
+
     def _check_index(self, idx: np.ndarray, n: int, kind: str) -> None:
         if idx.size and (idx.min() < 0 or idx.max() >= n):
             bad = int(idx[(idx < 0) | (idx >= n)][0])
@@ -152,7 +178,7 @@ class BeliefUpdater:
             ModelError: if the belief has the wrong shape or the action is out of range.
         """
         b = self._check_belief(belief, 1)
-        self._check_index(np.asarray([action]), self._A, "action")
+        self._check_one(int(action), self._A, "action")
         return self._TT[action] @ b
 
     def observation_probabilities(self, belief: np.ndarray, action: int | np.ndarray) -> np.ndarray:
@@ -172,7 +198,7 @@ class BeliefUpdater:
         if arr.ndim == 1:
             b = self._check_belief(arr, 1)
             a = int(action)
-            self._check_index(np.asarray([a]), self._A, "action")
+            self._check_one(a, self._A, "action")
             return self.pomdp.O[a].T @ (self._TT[a] @ b)
         B = self._check_belief(arr, 2)
         acts = self._actions_for(B.shape[0], action)
@@ -236,15 +262,28 @@ class BeliefUpdater:
         rule = self.on_zero if on_zero is None else _check_on_zero(on_zero)
         b = self._check_belief(belief, 1)
         a, o = int(action), int(observation)
-        self._check_index(np.asarray([a]), self._A, "action")
-        self._check_index(np.asarray([o]), self._Z, "observation")
+        self._check_one(a, self._A, "action")
+        self._check_one(o, self._Z, "observation")
         new = self._matrix(a, o) @ b
         total = new.sum()
         if total > 0:
             return BeliefUpdate(new / total, False)
         if rule == "raise":
             raise ZeroProbabilityObservation(a, o, [0], self._detail(a, o))
+        if rule == "resync":
+            post, ok = self._resync(b, a, o)
+            return BeliefUpdate(post, True, ok)
         return BeliefUpdate(b.copy() if rule == "keep" else self.initial, True)
+
+    def _resync(self, b: np.ndarray, a: int, o: int) -> tuple[np.ndarray, bool]:
+        """The ``"resync"`` rule for one belief: ``(posterior, True)``, or ``(prediction, False)``."""
+        pred = self._TT[a] @ b
+        col = self._Ocsc[a][:, [o]].toarray().reshape(-1)
+        post = col * (pred + _RESYNC_MIX / pred.shape[0])
+        z = post.sum()
+        if z > 0:
+            return post / z, True
+        return pred, False
 
     # ------------------------------------------------------------------ batched updates
     def update_batch(
@@ -327,9 +366,15 @@ class BeliefUpdater:
                 a0, o0 = int(acts[bad[0]]), int(obs[bad[0]])
                 raise ZeroProbabilityObservation(a0, o0, bad.tolist(), self._detail(a0, o0))
             totals[bad] = 1.0
+            if rule == "resync":
+                resynced = np.zeros(n, dtype=bool)
+                for i in bad.tolist():
+                    out[i], resynced[i] = self._resync(B[i], int(acts[i]), int(obs[i]))
+                out[~zero] /= totals[~zero, None]
+                return BatchBeliefUpdate(out, zero, resynced)
             out[bad] = B[bad] if rule == "keep" else self.pomdp.initial
         out /= totals[:, None]
-        return BatchBeliefUpdate(out, zero)
+        return BatchBeliefUpdate(out, zero, np.zeros(n, dtype=bool) if rule == "resync" else None)
 
     def _detail(self, a: int, o: int) -> str:
         m = self.pomdp
