@@ -112,8 +112,8 @@ def run_ours(path: Path, name: str, budgets: tuple[float, ...]):
         ``(cells, history, result, model)``; ``result`` is ``None`` where the solver
         does not apply.
     """
-    from planner.errors import PlannerError
-    from planner.pomdp_file import read_pomdp
+    from planner.core.errors import PlannerError
+    from planner.io.pomdp_reader import read_pomdp
     from planner.solvers import get_solver
 
     m = read_pomdp(path)
@@ -133,7 +133,7 @@ def run_ours(path: Path, name: str, budgets: tuple[float, ...]):
 
 def run_cpp(exe: Path, path: Path, mname: str, budgets: tuple[float, ...]):
     """Run the C++ SARSOP once for the largest budget; ``(cells, history, policy or None, note)``."""
-    from planner.policy import AlphaVectorPolicy
+    from planner.core.policy import AlphaVectorPolicy
 
     out = ROOT / "out" / "bench_sarsop" / f"{mname.replace('(', '').replace(')', '').replace(',', '_')}.policy"
     hist, note = run_pomdpsol(exe, path, max(budgets), out)
@@ -182,7 +182,7 @@ def peer_worker(peer: str, path: str, budget: float) -> None:  # pragma: no cove
     import warnings
 
     warnings.filterwarnings("ignore")
-    from planner.pomdp_file import read_pomdp
+    from planner.io.pomdp_reader import read_pomdp
 
     m = read_pomdp(path)
     if peer.startswith("toolkit-"):
@@ -274,7 +274,7 @@ def run_peer(peer: str, path: Path, budgets: tuple[float, ...]) -> list[str]:
 def run_peer_budgets(peer: str, path: Path, budgets: tuple[float, ...]) -> list[str]:
     budget = max(budgets)
     if peer.startswith("toolkit-"):
-        from planner.pomdp_file import read_pomdp
+        from planner.io.pomdp_reader import read_pomdp
 
         m = read_pomdp(path)
         if m.n_states**2 * m.n_actions * m.n_observations > TOOLKIT_MAX_ENTRIES:

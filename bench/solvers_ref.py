@@ -56,7 +56,7 @@ def bench_model(rel: str) -> Path:
         out = GENERATED / f"rocksample_{n}_{k}.pomdp"
         if not out.exists():
             from planner.generators.rocksample import rocksample
-            from planner.pomdp_file import write_pomdp
+            from planner.io.pomdp_writer import write_pomdp
 
             out.parent.mkdir(parents=True, exist_ok=True)
             write_pomdp(rocksample(int(n), int(k), rng=np.random.default_rng(0)), out)
@@ -67,8 +67,8 @@ def bench_model(rel: str) -> Path:
         tag = "_".join(f"{k}{v}" for k, v in overrides.items())
         out = GENERATED / f"{name}_{tag}.pomdp"
         if not out.exists():
-            from planner.compile import compile_model
-            from planner.pomdp_file import write_pomdp
+            from planner.io.pomdp_writer import write_pomdp
+            from planner.pogsmdp.compile import compile_model
             from scenarios.loader import load_scenario
 
             out.parent.mkdir(parents=True, exist_ok=True)
@@ -159,7 +159,7 @@ def simulated_value(policy, model, episodes: int = 400, seed: int = 0) -> tuple[
     Returns:
         ``(mean, margin)``: the margin is three standard errors plus that tail.
     """
-    from planner.simulate import evaluate
+    from planner.core.simulate import evaluate
 
     g = model.discount
     rmax = float(np.max(np.abs(model.R))) or 1.0
