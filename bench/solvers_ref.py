@@ -119,7 +119,8 @@ def run_pomdpsol(exe: Path, model: Path, budget: float, policy_out: Path) -> tup
     policy_out.parent.mkdir(parents=True, exist_ok=True)
     cmd = [str(exe), str(model), "--timeout", f"{budget:g}", "--output", str(policy_out)]
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=budget * 6 + 60)
+        # --timeout counts CPU seconds: on a loaded machine (or under nice) the wall clock runs far ahead
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=budget * 60 + 300)
     except subprocess.TimeoutExpired:
         return [], "timed out"
     hist: History = []
