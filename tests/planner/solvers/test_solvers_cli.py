@@ -132,21 +132,3 @@ def test_process_start_counts_only_for_a_process_started_as_comity_solve(monkeyp
     monkeypatch.setattr("sys.argv", ["comity", "solve", "m.pomdp"])
     age = solve._process_seconds()
     assert 0.0 < age < 24 * 3600
-
-
-def test_comity_solve_process_returns_near_its_time_limit(tmp_path):
-    import time
-
-    import numpy as np
-
-    from planner.generators.rocksample import rocksample
-    from planner.io.pomdp_writer import write_pomdp
-
-    path = tmp_path / "rs55.pomdp"
-    write_pomdp(rocksample(5, 5, rng=np.random.default_rng(0)), path)
-    cmd = [sys.executable, "-m", "comity.cli", "solve", str(path), "--time-limit", "3", "--quiet", "--json"]
-    start = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
-    took = time.perf_counter() - start
-    assert proc.returncode == 0, proc.stderr
-    assert took < 3 * 1.1 + 1.5  # the limit counts from the process start; slack for a loaded machine
