@@ -31,7 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from game_server.abstract_log import TrajectoryRecorder
 from game_server.controllers import build_controller
+from game_server.model_trajectory import modelled_return
 from game_server.replay import trajectory_hash
 from game_server.world import World
 from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, prepare
@@ -163,6 +165,7 @@ def play_arena_episode(
     controllers = {npc_id: npc, **fill_seats(spec, [npc_id], default=players)}
     rng = np.random.default_rng([seed, 2])
     log = _open_log(log_dir, scenario, kind, index, seed, players, world) if log_dir else None
+    recorder = TrajectoryRecorder(world) if spec.grounding.abstraction is not None else None
     goals_series: dict[str, list[dict[str, float]]] = {}
     model_series: dict[str, list[dict[str, float]]] = {}
     decisions = 0
@@ -177,7 +180,11 @@ def play_arena_episode(
                 decisions += 1
                 for var, post in (d.get("intentions") or {}).items():
                     model_series.setdefault(var, []).append(post)
+        if recorder is not None:
+            recorder.before(actions, d)
         events = world.step(actions)
+        if recorder is not None:
+            recorder.after()
         if log is not None:
             snap = world.snapshot()
             log.write(
@@ -234,6 +241,9 @@ def play_arena_episode(
         "decisions": decisions,
         "tracking": tracking,
     }
+    if recorder is not None:  # the scenario's own return along the episode (game_server.model_trajectory)
+        rec["modelled"] = modelled_return(recorder.trajectory("", {}, scenario), scenario.model)
+        rec["modelled_return"] = rec["modelled"]["total"]
     if log is not None:
         log.footer(outcome=outcome, metrics=metrics, ticks=int(world.tick), reason="arena", finished=True, record=rec)
     return rec

@@ -7,8 +7,9 @@ controller), so controllers are compared pair by pair:
 
 * success: McNemar's exact test — a two-sided binomial test on the discordant pairs
   (one controller succeeded where the other failed), ``p = 1`` when there are none;
-* reward: Wilcoxon's signed-rank test on the paired differences (``p = 1`` when every
-  difference is zero).
+* reward and the modelled return (the scenario's own discounted return along the
+  episode read through its abstraction, :mod:`game_server.model_trajectory`): Wilcoxon's
+  signed-rank test on the paired differences (``p = 1`` when every difference is zero).
 
 :func:`summarize` also splits the reward by the people's true intentions (the seed's
 Fig. 10: exit / stay / combined).
@@ -32,6 +33,7 @@ METRICS = (
     "people_success",
     "joint_success",
     "reward",
+    "modelled_return",
     "episode_s",
     "npc_goal_s",
     "ticks_blocking",
@@ -47,6 +49,7 @@ ANALYSIS_MEASURES = {
     "joint_success": "joint_success",
     "deadlock": "deadlock",
     "reward": "team_reward",
+    "modelled_return": "modelled_return",
     "episode_s": "seconds",
     "npc_goal_s": "time_to_goal_s",
     "ticks_blocking": "npc_ticks_blocking",
@@ -96,12 +99,33 @@ def _by_kind(records: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]
     return out
 
 
+def _field(r: dict[str, Any], key: str | tuple[str, ...]) -> float:
+    if isinstance(key, str):
+        return float(r[key])
+    v: Any = r
+    for k in key:
+        v = v[k]
+    return float(v)
+
+
+def _wilcoxon(ra: dict, rb: dict, common: Sequence[int], key: str | tuple[str, ...]) -> tuple[float, float]:
+    """Mean paired difference ``a - b`` of a record field and Wilcoxon's p (1 when every difference is 0)."""
+    xa = np.array([_field(ra[i], key) for i in common], dtype=np.float64)
+    xb = np.array([_field(rb[i], key) for i in common], dtype=np.float64)
+    diff = xa - xb
+    if diff.size == 0 or not np.any(diff != 0):
+        return (float(diff.mean()) if diff.size else math.nan), 1.0
+    return float(diff.mean()), float(stats.wilcoxon(xa, xb, zero_method="wilcox").pvalue)
+
+
 def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """McNemar (exact) on joint and NPC success and Wilcoxon on reward, for every pair of controllers.
+    """McNemar (exact) on joint and NPC success and Wilcoxon on reward and modelled return, for every pair.
 
     Returns:
         One dict a pair: ``{a, b, n, reward_diff, wilcoxon_p, joint: {a_only, b_only, p},
-        npc: {...}}`` (``reward_diff``: mean of a - b).
+        npc: {...}}`` (``reward_diff``: mean of a - b), and where the records carry the
+        modelled return ``modelled_diff``, ``modelled_p`` and per agent
+        ``modelled_agents: {agent: {diff, p}}``.
     """
     groups = _by_kind(records)
     out = []
@@ -109,20 +133,18 @@ def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         ra = {r["index"]: r for r in groups[a]}
         rb = {r["index"]: r for r in groups[b]}
         common = sorted(set(ra) & set(rb))
-        xa = np.array([ra[i]["reward"] for i in common], dtype=np.float64)
-        xb = np.array([rb[i]["reward"] for i in common], dtype=np.float64)
-        diff = xa - xb
-        if diff.size == 0 or not np.any(diff != 0):
-            wp = 1.0
-        else:
-            wp = float(stats.wilcoxon(xa, xb, zero_method="wilcox").pvalue)
-        entry: dict[str, Any] = {
-            "a": a,
-            "b": b,
-            "n": len(common),
-            "reward_diff": float(diff.mean()) if diff.size else math.nan,
-            "wilcoxon_p": wp,
-        }
+        diff, wp = _wilcoxon(ra, rb, common, "reward")
+        entry: dict[str, Any] = {"a": a, "b": b, "n": len(common), "reward_diff": diff, "wilcoxon_p": wp}
+        both = [
+            i for i in common if ra[i].get("modelled_return") is not None and rb[i].get("modelled_return") is not None
+        ]
+        if both:
+            entry["modelled_diff"], entry["modelled_p"] = _wilcoxon(ra, rb, both, "modelled_return")
+            agents = sorted(set((ra[both[0]].get("modelled") or {}).get("agents", {})))
+            entry["modelled_agents"] = {
+                ag: dict(zip(("diff", "p"), _wilcoxon(ra, rb, both, ("modelled", "agents", ag)), strict=True))
+                for ag in agents
+            }
         for field in ("joint_success", "npc_success", "people_success"):
             a_only = sum(1 for i in common if ra[i][field] and not rb[i][field])
             b_only = sum(1 for i in common if rb[i][field] and not ra[i][field])
@@ -143,7 +165,11 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     groups = _by_kind(records)
     ctl: dict[str, Any] = {}
     for kind, recs in groups.items():
-        row: dict[str, Any] = {m: mean_ci([r[m] for r in recs], m in BINARY) for m in METRICS}
+        row: dict[str, Any] = {m: mean_ci([r.get(m) for r in recs], m in BINARY) for m in METRICS}
+        agents = sorted({ag for r in recs for ag in (r.get("modelled") or {}).get("agents", {})})
+        row["modelled_agents"] = {
+            ag: mean_ci([(r.get("modelled") or {}).get("agents", {}).get(ag) for r in recs]) for ag in agents
+        }
         prof: dict[str, list[float]] = {}
         for r in recs:
             prof.setdefault(r["profile"], []).append(r["reward"])
@@ -178,6 +204,7 @@ def format_table(summary: dict[str, Any]) -> str:
         ("people ok %", "people_success", 0, True),
         ("joint %", "joint_success", 0, True),
         ("reward", "reward", 1, False),
+        ("modelled", "modelled_return", 1, False),
         ("time s", "episode_s", 1, False),
         ("blocking", "ticks_blocking", 1, False),
         ("blocked", "ticks_blocked", 1, False),
@@ -194,11 +221,18 @@ def format_table(summary: dict[str, Any]) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.append("")
-    lines.append("paired tests (a vs b): reward a-b, Wilcoxon p; joint success a-only/b-only, McNemar p")
+    lines.append(
+        "paired tests (a vs b): reward a-b, Wilcoxon p; modelled return a-b, Wilcoxon p (per agent); "
+        "joint success a-only/b-only, McNemar p"
+    )
     for t in summary["tests"]:
         j = t["joint_success"]
+        mod = ""
+        if "modelled_diff" in t:
+            per = ", ".join(f"{ag} {v['diff']:+.1f}" for ag, v in t["modelled_agents"].items())
+            mod = f"modelled {t['modelled_diff']:+.1f} (p={t['modelled_p']:.3g}; {per}); "
         lines.append(
             f"  {t['a']} vs {t['b']}: reward {t['reward_diff']:+.1f} (p={t['wilcoxon_p']:.3g}); "
-            f"joint {j['a_only']}/{j['b_only']} (p={j['p']:.3g})"
+            f"{mod}joint {j['a_only']}/{j['b_only']} (p={j['p']:.3g})"
         )
     return "\n".join(lines)

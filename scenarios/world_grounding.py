@@ -13,6 +13,7 @@ Parsed by :func:`parse_grounding` (called from :func:`scenarios.world_spec.parse
             - {when: {door_open: false}, symbol: ec}
             - {symbol: ps}
           noise: [{among: [px, ps], p: noise}]   # p: a number or a model parameter's name
+      abstraction: {...}               # model variable -> how to read it as truth (scenarios.world_abstraction)
       actions:                         # stay | interact | north.. | {toward|away: REGION} | {queue_end: {line, front}}
         move: {toward: cabin}
         wait: stay
@@ -26,6 +27,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
+
+from scenarios.world_abstraction import AbstractionSpec, parse_abstraction
 
 if TYPE_CHECKING:
     from scenarios.world_spec import MapSpec
@@ -117,6 +120,7 @@ class GroundingSpec:
     channels: tuple[ObservationChannel, ...] = ()
     actions: Mapping[str, ActionGrounding] = field(default_factory=dict)
     observer: str = "npc_0"
+    abstraction: AbstractionSpec | None = None  # grounding.abstraction (scenarios.world_abstraction)
 
 
 def _parse_feature(
@@ -298,7 +302,7 @@ def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[
 
     path: tuple = ("grounding",)
     g = p.mapping(raw, path, "grounding")
-    p.keys(g, path, ("observer", "features", "observations", "actions"))
+    p.keys(g, path, ("observer", "features", "observations", "actions", "abstraction"))
     seats = world["seats"]
     observer = g.get("observer", next((s for s in seats if seats[s].role == "npc"), next(iter(seats))))
     if observer not in seats:
@@ -351,4 +355,7 @@ def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[
             for name in model["actions"]:
                 if name not in actions:
                     raise p.err(ap, f"the model's action {name!r} has no grounding")
-    return GroundingSpec(tuple(features), tuple(channels), actions, observer)
+    abstraction = None
+    if "abstraction" in g:
+        abstraction = parse_abstraction(p, g["abstraction"], fnames, world["intentions"], path + ("abstraction",))
+    return GroundingSpec(tuple(features), tuple(channels), actions, observer, abstraction)

@@ -159,6 +159,18 @@ grounding:
     passenger_distance_to_door: {distance: {agent: player_0, region: doorway}}
     passenger_toward_door: {moved_toward: {agent: player_0, region: doorway}}
     door_open_seconds: {time_in_state: {object: lift_door}}
+  abstraction:                  # the model's variables read from the world as truth (no noise)
+    door:
+      - {when: {door_open: true}, value: open}
+      - {value: closed}
+    robot:
+      - {when: {npc_in_cabin: true}, value: inside}
+      - {when: {npc_in_doorway: true}, value: doorway}
+      - {value: outside}
+    passenger:                  # in the doorway the passenger has not got off yet
+      - {when: {passenger_in_cabin: false, passenger_in_doorway: false}, value: outside}
+      - {value: inside}
+    intent: {intention: intent}
   observations:
     cue:                        # the passenger's intention shows in where they stand and go
       rules:

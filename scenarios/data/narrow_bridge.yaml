@@ -203,6 +203,21 @@ grounding:
     player_at_bridge: {in_region: {agent: player_0, region: east_end}}
     player_pace: {moves_in: {agent: player_0, ticks: 4}}
     gate_open_seconds: {time_in_state: {object: gate}}
+  abstraction:                   # the model's variables read from the world as truth (no noise)
+    npc:
+      - {when: {npc_across: true}, value: across}
+      - {when: {npc_on_bridge: true}, value: on_bridge}
+      - {when: {npc_at_bridge: true}, value: at_bridge}
+      - {value: approach}
+    player:
+      - {when: {player_across: true}, value: across}
+      - {when: {player_on_bridge: true}, value: on_bridge}
+      - {when: {player_at_bridge: true}, value: at_bridge}
+      - {value: approach}
+    intent: {intention: intent}
+    gate:
+      - {when: {gate_open: true}, value: open}
+      - {value: closed}
   observations:
     player_seen:
       rules:

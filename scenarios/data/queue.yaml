@@ -192,6 +192,21 @@ grounding:
     "p{i}_gap_ahead": {free_ahead: {agent: "player_{i-1}", region: service}}
     "p{i}_still": {stood_still: {agent: "player_{i-1}", ticks: 2}}
     shop_open_seconds: {time_in_state: {object: shop}}
+    "p{i}_at_exit": {in_region: {agent: "player_{i-1}", region: exit}}
+  abstraction:                   # the model's variables read from the world as truth (no noise)
+    counter:
+      - {when: {shop_open: true}, value: open}
+      - {value: closed}
+    npc:
+      - {when: {npc_served: true}, value: served}
+      - {when: {npc_at_counter: true}, value: at_counter}
+      - {when: {npc_in_line: true}, value: in_line}
+      - {value: aside}
+    "intent_{i}": {intention: "intent_{i}"}
+    "status_{i}":                # a browser who wandered off has reached the exit
+      - {when: {"p{i}_served": true}, value: served}
+      - {when: {"p{i}_at_exit": true}, value: gone}
+      - {value: waiting}
   observations:
     "posture_{i}":               # a queuing person closes gaps; a browser leaves them open
       rules:
