@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from game_server.replay import ReplayError, load_world_for, trajectory_hash
-from game_server.session_log import LogError, read_log
+from game_server.session_log import LogError, SessionLogContents, read_log
 from game_server.world.abstraction import AbstractionMissing, Abstractor
 
 __all__ = ["AbstractTrajectory", "TrajectoryError", "TrajectoryRecorder", "read_abstract_trajectory"]
@@ -138,12 +138,15 @@ class TrajectoryRecorder:
         )
 
 
-def read_abstract_trajectory(path: str | Path, *, scenario_path: str | None = None) -> AbstractTrajectory:
+def read_abstract_trajectory(
+    path: str | Path, *, scenario_path: str | None = None, contents: SessionLogContents | None = None
+) -> AbstractTrajectory:
     """Re-simulate a log and read every tick through the scenario's abstraction.
 
     Args:
         path: a session log (``.jsonl``) of any source: arena, ``serve``, ``play``.
         scenario_path: a scenario file to rebuild the world from instead of the header's name.
+        contents: the log already read (``path`` is then only named in messages).
 
     Returns:
         The trajectory.
@@ -157,7 +160,8 @@ def read_abstract_trajectory(path: str | Path, *, scenario_path: str | None = No
     from game_server.world import WorldError
 
     try:
-        contents = read_log(path)
+        if contents is None:
+            contents = read_log(path)
         scenario, world = load_world_for(contents, scenario_path)
     except (ReplayError, LogError) as e:
         raise TrajectoryError(str(e)) from None

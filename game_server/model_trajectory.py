@@ -33,6 +33,7 @@ __all__ = [
     "ModelStep",
     "SupportReport",
     "infer_action",
+    "logged_modelled_return",
     "model_steps",
     "modelled_return",
     "state_row",
@@ -154,8 +155,9 @@ def modelled_return(traj: Any, model: POGSMDPModel, dt: float | None = None) -> 
         dt: the step (default the model's).
 
     Returns:
-        ``{"agents": {name: return}, "total": weighted sum, "steps": n, "terminal": bool,
-        "actions": {name: count}, "inferred_actions": n}``.
+        ``{"agents": {name: return}, "kinds": {name: "npc" | "person"}, "total": weighted
+        sum, "steps": n, "terminal": bool, "actions": {name: count}, "inferred_actions": n}``
+        (``inferred_actions``: steps whose action was inferred from the grid move, not logged).
     """
     steps, last = model_steps(traj, model, dt)
     per = dict.fromkeys((a.name for a in model.agents), 0.0)
@@ -190,6 +192,7 @@ def modelled_return(traj: Any, model: POGSMDPModel, dt: float | None = None) -> 
             break
     return {
         "agents": per,
+        "kinds": {a.name: a.kind for a in model.agents},
         "total": total,
         "steps": n,
         "terminal": terminal,
@@ -262,3 +265,22 @@ def support_check(traj: Any, compiled: Any, model: POGSMDPModel, dt: float | Non
             x = want
     n = sum(1 for s in steps if not _holds(model.terminal, state_row(model, s.state)[0]))
     return SupportReport(n, len(bad), first, tuple(bad))
+
+
+def logged_modelled_return(contents: Any) -> dict[str, Any] | None:
+    """The modelled return of a session log (:func:`modelled_return` of its re-simulated trajectory).
+
+    Args:
+        contents: a :class:`~game_server.session_log.SessionLogContents`.
+
+    Returns:
+        The return, or ``None`` if the log cannot be read as a model trajectory (no
+        abstraction, a scenario that changed, a log that does not re-simulate).
+    """
+    from game_server.abstract_log import TrajectoryError, read_abstract_trajectory
+
+    try:
+        traj = read_abstract_trajectory(contents.path, contents=contents)
+        return modelled_return(traj, traj.scenario.model)
+    except (TrajectoryError, ValueError):
+        return None

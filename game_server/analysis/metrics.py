@@ -57,6 +57,12 @@ class EpisodeRecord:
         reward: the NPC's return.
         person_reward: the people's mean return.
         team_reward: every agent's return, summed (the arena's ``reward``).
+        modelled_return: the scenario's own discounted return along the episode, every
+            declared reward counted, agents combined by the model's weights
+            (:mod:`game_server.model_trajectory`; ``None`` where the log cannot be read
+            through the scenario's abstraction).
+        modelled_npc_return: the NPC agents' part of it.
+        modelled_person_return: the person agents' part of it (summed).
         npc_ticks_blocking: ticks the NPC stood in someone's way.
         npc_ticks_blocked: ticks the NPC was blocked.
         person_ticks_blocked: ticks people were blocked (summed).
@@ -91,6 +97,9 @@ class EpisodeRecord:
     reward: float | None
     person_reward: float | None
     team_reward: float | None
+    modelled_return: float | None
+    modelled_npc_return: float | None
+    modelled_person_return: float | None
     npc_ticks_blocking: int | None
     npc_ticks_blocked: int | None
     person_ticks_blocked: int | None
@@ -246,6 +255,7 @@ def episode_record(contents: SessionLogContents) -> EpisodeRecord:
         if person is None or a.get("seat") in (None, person):
             answers[str(a.get("item"))] = float(a.get("value"))
     nm = m_agents.get(npc) or {} if npc else {}
+    modelled = _modelled(contents)
     return EpisodeRecord(
         log=contents.path,
         scenario=str(header.get("scenario", "")),
@@ -272,6 +282,9 @@ def episode_record(contents: SessionLogContents) -> EpisodeRecord:
             else None
         ),
         team_reward=sum(_f(v.get("reward")) or 0.0 for v in o_agents.values()) if footer and o_agents else None,
+        modelled_return=modelled[0],
+        modelled_npc_return=modelled[1],
+        modelled_person_return=modelled[2],
         npc_ticks_blocking=nm.get("ticks_blocking") if footer else None,
         npc_ticks_blocked=nm.get("ticks_blocked") if footer else None,
         person_ticks_blocked=sum(int((m_agents.get(a) or {}).get("ticks_blocked") or 0) for a in people)
@@ -286,6 +299,19 @@ def episode_record(contents: SessionLogContents) -> EpisodeRecord:
         mean_p_true=(sum(p for _t, p, _ok in series) / len(series)) if series else None,
         answers=answers,
     )
+
+
+def _modelled(contents: SessionLogContents) -> tuple[float | None, float | None, float | None]:
+    """``(total, npc part, people part)`` of the log's modelled return (``None`` each if it has none)."""
+    from game_server.model_trajectory import logged_modelled_return
+
+    m = logged_modelled_return(contents) if contents.footer is not None else None
+    if m is None:
+        return None, None, None
+    kinds = m.get("kinds", {})
+    npc = sum(v for a, v in m["agents"].items() if kinds.get(a) == "npc")
+    person = sum(v for a, v in m["agents"].items() if kinds.get(a) == "person")
+    return m["total"], npc, person
 
 
 def read_records(paths: Sequence[str | Path]) -> tuple[list[EpisodeRecord], list[SessionLogContents]]:
