@@ -40,6 +40,7 @@ from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, prepare
 from npc_agent.population import fill_seats
 from npc_agent.registry import register_plans
 from npc_agent.tracking import score_track
+from scenarios.people_model import people_model_info
 
 __all__ = ["ArenaConfig", "BACKENDS", "episode_seed", "play_arena_episode", "prepare_plans", "run_arena"]
 
@@ -112,11 +113,17 @@ def _open_log(log_dir: str, scenario: Any, kind: str, index: int, seed: int, pla
     log = SessionLog.create(log_dir, scenario.name, f"arena-{kind.replace(':', '_')}-{index:05d}")
     log.header(
         scenario=scenario.name,
-        content_hash=scenario.content_hash,
+        content_hash=scenario.log_hash,
         seed=seed,
         instance=f"arena-{kind}-{index}",
         tick_hz=float(world.tick_hz),
-        conditions={"npc": kind, "players": players, "overrides": dict(scenario.overrides), "arena": True},
+        conditions={
+            "npc": kind,
+            "players": players,
+            "overrides": dict(scenario.overrides),
+            "arena": True,
+            "people_model": people_model_info(scenario, players),
+        },
         versions=dict(software_versions()),
         seats={
             aid: {"role": world.roles[aid], "kind": "npc" if world.roles[aid] == "npc" else "scripted"}

@@ -73,6 +73,10 @@ class Scenario:
         declared: the declared parameters (defaults, bounds, docs).
         overrides: the overrides that were applied, as given.
         doc: the scenario's description.
+        world_hash: with a people model applied, the scenario's own content hash (what
+            session logs record and replay checks); ``None`` otherwise.
+        people_model: with a people model applied (:mod:`scenarios.people_model`), its
+            ``{path, sha256, scenario, population}``; ``None`` otherwise.
     """
 
     name: str
@@ -85,6 +89,13 @@ class Scenario:
     declared: tuple[Parameter, ...] = ()
     overrides: Mapping[str, str] = field(default_factory=dict)
     doc: str = ""
+    world_hash: str | None = None
+    people_model: Mapping[str, Any] | None = None
+
+    @property
+    def log_hash(self) -> str:
+        """The content hash session logs record: the scenario file's (a people model changes only the plan)."""
+        return self.world_hash or self.content_hash
 
 
 def list_scenarios() -> list[str]:

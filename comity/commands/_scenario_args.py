@@ -28,6 +28,8 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 __all__ = [
     "ScenarioArgumentError",
     "add_max_phases_argument",
+    "add_people_model_argument",
+    "apply_people_model_file",
     "add_scenario_arguments",
     "check_max_phases",
     "command_error",
@@ -83,6 +85,34 @@ def add_max_phases_argument(parser: argparse.ArgumentParser, what: str = "") -> 
     parser.add_argument("--max-phases", type=int, metavar="K", help=f"at most K phases per event clock{what}")
 
 
+def add_people_model_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--people-model FILE`` (``args.people_model``): plan with a fitted people model."""
+    parser.add_argument(
+        "--people-model",
+        metavar="FILE",
+        help="plan with this people model (comity fit's output) instead of the scenario's model of people; "
+        "the world's people are unchanged",
+    )
+
+
+def apply_people_model_file(scenario: Scenario, path: str | None) -> Scenario:
+    """The scenario planning with the people model in ``path`` (``None``: unchanged).
+
+    Raises:
+        ScenarioArgumentError: if the file cannot be read or does not fit the scenario
+            (the message names file, line and field).
+    """
+    if not path:
+        return scenario
+    from scenarios.errors import ScenarioError
+    from scenarios.people_model import apply_people_model, load_people_model
+
+    try:
+        return apply_people_model(scenario, load_people_model(path))
+    except ScenarioError as e:
+        raise ScenarioArgumentError(f"--people-model: {e}") from None
+
+
 def check_max_phases(value: int | None, option: str = "--max-phases") -> None:
     """Check a phases option.
 
@@ -117,7 +147,8 @@ def parse_overrides(items: Sequence[str]) -> dict[str, str]:
 
 
 def load_scenario_args(args: argparse.Namespace, *, with_world: bool = False, attr: str = "overrides") -> Scenario:
-    """Load the scenario ``args.scenario`` with the ``--set`` overrides in ``args.<attr>``.
+    """Load the scenario ``args.scenario`` with the ``--set`` overrides in ``args.<attr>``
+    and, if the command has ``--people-model`` and it is given, that people model applied.
 
     Args:
         args: parsed arguments (``scenario`` and the overrides list).
@@ -136,6 +167,7 @@ def load_scenario_args(args: argparse.Namespace, *, with_world: bool = False, at
 
     overrides = parse_overrides(getattr(args, attr, None) or [])
     try:
-        return load_scenario(args.scenario, overrides, with_world=with_world)
+        scenario = load_scenario(args.scenario, overrides, with_world=with_world)
     except ScenarioError as e:
         raise ScenarioArgumentError(str(e)) from None
+    return apply_people_model_file(scenario, getattr(args, "people_model", None))

@@ -16,7 +16,7 @@ import json
 import math
 from typing import Any
 
-from comity.commands._scenario_args import command_error
+from comity.commands._scenario_args import add_people_model_argument, command_error
 
 __all__ = ["HELP", "add_arguments", "run"]
 
@@ -50,6 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=1, metavar="W", help="worker processes (default 1)")
     parser.add_argument("--backend", default="local", choices=("local", "ray"), help="local process pool or ray")
     parser.add_argument("--log-dir", metavar="D", help="write a session log per episode here")
+    add_people_model_argument(parser)
     parser.add_argument("--set", action="append", default=[], metavar="K=V", help="override a scenario parameter")
     parser.add_argument(
         "--solver", default="perseus", metavar="NAME", help="solver of the policy NPCs (default perseus)"
@@ -84,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from npc_agent.arena_stats import format_table, summarize
     from npc_agent.controller import KINDS, PlanOptions
     from planner.errors import PlannerError
+    from scenarios.people_model import people_model_info
 
     try:
         overrides = parse_overrides(args.set)
@@ -131,7 +133,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         out = {
             "scenario": sc.name,
-            "content_hash": sc.content_hash,
+            "content_hash": sc.log_hash,
+            "plan_hash": sc.content_hash,
+            "people_model": people_model_info(sc, players),
             "overrides": overrides,
             "players": players,
             "episodes": args.episodes,
@@ -143,6 +147,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"{sc.name} ({', '.join(f'{k}={v}' for k, v in overrides.items()) or 'defaults'}) vs {players}, "
               f"{args.episodes} paired episodes, seed {args.seed}")  # fmt: skip
+        if sc.people_model is not None:
+            pm = sc.people_model
+            print(f"policy NPCs plan with people model {pm['path']} (sha256 {pm['sha256'][:12]})")
         print(format_table(summary))
     if args.plot:
         from npc_agent.arena_plot import plot_summary

@@ -17,6 +17,7 @@ from typing import Any
 from comity.commands._scenario_args import (
     ScenarioArgumentError,
     add_max_phases_argument,
+    add_people_model_argument,
     add_scenario_arguments,
     check_max_phases,
     command_error,
@@ -37,6 +38,7 @@ DESCRIPTION = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``comity compile``'s options to ``parser``."""
     add_scenario_arguments(parser)
+    add_people_model_argument(parser)
     parser.add_argument(
         "--time-model",
         choices=("phase", "memoryless", "cph"),
@@ -86,6 +88,17 @@ def _summary(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _abstraction_info(scenario: Any) -> dict[str, Any] | None:
+    """The world-to-model abstraction's summary (``None`` without a world or an abstraction)."""
+    ab = scenario.world.grounding.abstraction if scenario.world is not None else None
+    if ab is None:
+        return None
+    return {
+        "determined": list(ab.determined),
+        "undetermined": {r.variable: r.undetermined for r in ab.readings if r.undetermined is not None},
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``comity compile``. Returns 0, 1 if the model cannot be written, 2 on bad input."""
     from planner.compile import compile_model
@@ -111,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
             "actions": len(m.actions),
             "events": len(m.events),
             "world": scenario.world is not None,
+            "abstraction": _abstraction_info(scenario),
+            "people_model": scenario.people_model,
         }
         if args.json:
             print(json.dumps(info, indent=2, default=str))
@@ -119,6 +134,15 @@ def run(args: argparse.Namespace) -> int:
                 f"{scenario.path}: ok ({info['variables']} variables, {info['actions']} actions, "
                 f"{info['events']} events{', with a world' if info['world'] else ''})"
             )
+            ab = info["abstraction"]
+            if ab is not None:
+                und = ", ".join(f"{v} ({why})" for v, why in ab["undetermined"].items())
+                print(
+                    f"  abstraction: {len(ab['determined'])} of {info['variables']} variables read from the world"
+                    + (f"; undetermined: {und}" if und else "")
+                )
+            if scenario.people_model is not None:
+                print(f"  people model: {scenario.people_model['path']}")
         return 0
 
     t0 = time.perf_counter()
@@ -142,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
     report = dict(compiled.report)
     report["scenario"] = scenario.name
     report["content_hash"] = scenario.content_hash
+    report["people_model"] = scenario.people_model
     report["parameters"] = dict(scenario.parameters)
     if args.out:
         try:

@@ -12,7 +12,7 @@ import argparse
 import json
 import sys
 
-from comity.commands._scenario_args import command_error
+from comity.commands._scenario_args import add_people_model_argument, command_error
 
 __all__ = ["HELP", "add_arguments", "run"]
 
@@ -38,6 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solver", default="perseus", metavar="NAME", help="solver (default perseus)")
     parser.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="solver seconds (default 30)")
     parser.add_argument("--json", action="store_true", help="print the outcome and decisions as JSON")
+    add_people_model_argument(parser)
 
 
 def _error(msg: str) -> int:

@@ -16,6 +16,8 @@ import sys
 import threading
 from typing import Any
 
+from comity.commands._scenario_args import add_people_model_argument
+
 __all__ = ["HELP", "LocalServer", "add_arguments", "run"]
 
 HELP = "start a local server with an NPC and attach the client"
@@ -39,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tick-hz", type=float, default=None, help="ticks a second (default: the scenario's)")
     parser.add_argument("--seed", type=int, default=None, help="world seed (default: random)")
     parser.add_argument("--plain", action="store_true", help="line-mode client")
+    add_people_model_argument(parser)
 
 
 class LocalServer:
@@ -108,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
             seed=seed,
             questionnaire_timeout_s=600.0,
             start_on_action=True,  # nothing moves before the person has read the screen and pressed a key
+            people_model=args.people_model,
         )
 
     try:

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from comity.commands._scenario_args import add_people_model_argument
+
 __all__ = ["HELP", "add_arguments", "build_server", "controller_factories", "parse_seats", "run"]
 
 HELP = "run the game server"
@@ -64,6 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="state fan-out: shared (default) or naive (per-client encode, awaited sends; for bench/load.py)",
     )
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="scenario parameter")
+    add_people_model_argument(parser)
     parser.add_argument(
         "--start-on-action",
         action="store_true",
@@ -205,11 +208,15 @@ def build_server(
     broadcast: str = "shared",
     questionnaire: str = "custom",
     start_on_action: bool = False,
+    people_model: str | None = None,
 ) -> Any:
     """Load the scenario and build a :class:`~game_server.server.GameServer` (not started).
 
+    ``people_model`` (a file) is applied to the scenario the NPC plans with; the world
+    is the scenario's own, and the log header records the people model.
+
     Raises:
-        ScenarioError: if the scenario cannot be loaded.
+        ScenarioError: if the scenario or the people model cannot be loaded or do not fit.
         ValueError: for a scenario without a world, a bad ``seats`` or ``npc``.
     """
     from game_server.instance import InstanceConfig, SeatKind
@@ -217,8 +224,13 @@ def build_server(
     from game_server.server import GameServer, ServerConfig
     from game_server.world import World
     from scenarios.loader import load_scenario
+    from scenarios.people_model import people_model_info
 
     sc = load_scenario(scenario, overrides or {})
+    if people_model:
+        from scenarios.people_model import apply_people_model, load_people_model
+
+        sc = apply_people_model(sc, load_people_model(people_model))
     if sc.world is None:
         raise ValueError(f"scenario {sc.name!r} has no map/world section: it cannot be played")
     probe = World(sc.world, seed)
@@ -228,7 +240,7 @@ def build_server(
             seat_kinds[agent] = "remote" if npc == "remote" else "npc"
     config = InstanceConfig(
         scenario=sc.name,
-        content_hash=sc.content_hash,
+        content_hash=sc.log_hash,
         tick_hz=float(tick_hz or sc.tick_hz),
         seats={k: SeatKind(v) for k, v in seat_kinds.items()},
         log_dir=log_dir,
@@ -240,6 +252,7 @@ def build_server(
             "overrides": dict(overrides or {}),
             "world_tick_hz": sc.tick_hz,
             "questionnaire": questionnaire,
+            "people_model": people_model_info(sc),
         },
         fsync_every=fsync_every,
         questionnaire_timeout_s=questionnaire_timeout_s,
@@ -321,6 +334,7 @@ def run(args: argparse.Namespace) -> int:
             broadcast=args.broadcast,
             questionnaire=args.questionnaire,
             start_on_action=args.start_on_action,
+            people_model=args.people_model,
         )
     except (ScenarioError, PlannerError, ValueError) as exc:
         return _error(str(exc))

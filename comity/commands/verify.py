@@ -20,6 +20,7 @@ from typing import Any
 from comity.commands._scenario_args import (
     ScenarioArgumentError,
     add_max_phases_argument,
+    add_people_model_argument,
     add_scenario_arguments,
     check_max_phases,
     command_error,
@@ -42,6 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from planner.verify import AGREEMENT_THRESHOLD, EPSILON, HARM_THRESHOLD
 
     add_scenario_arguments(parser)
+    add_people_model_argument(parser)
     parser.add_argument("--policy", metavar="FILE.alpha", help="the NPC's policy (default: solve for it)")
     parser.add_argument("--person", metavar="NAME", help="whose behaviour to replace (default: the first person)")
     parser.add_argument(
