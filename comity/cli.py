@@ -36,6 +36,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "arena",
     "replay",
     "analyze",
+    "fit",
 )
 
 

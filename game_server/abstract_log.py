@@ -46,6 +46,8 @@ class AbstractTrajectory:
         variables: the model variables, in order.
         states: ``states[t]`` the variables' true values after tick ``t`` (``0``: the start);
             ``None`` for an undetermined variable.
+        symbols: ``symbols[t]`` each observation channel's symbol by the grounding's rules
+            after tick ``t``, before the declared sensor noise.
         moves: ``moves[t - 1]`` the observer's logged grid move at tick ``t``.
         grounded: ``grounded[t - 1]`` the model actions whose grounding gives that move at tick ``t``.
         decided: ``decided[t - 1]`` the abstract action the NPC logged deciding before tick ``t``
@@ -60,6 +62,7 @@ class AbstractTrajectory:
     tick_hz: float
     variables: tuple[str, ...]
     states: tuple[Mapping[str, str | None], ...]
+    symbols: tuple[Mapping[str | None, str], ...]
     moves: tuple[str | None, ...]
     grounded: tuple[frozenset[str], ...]
     decided: tuple[str | None, ...]
@@ -100,7 +103,9 @@ class TrajectoryRecorder:
         self.world = world
         self.abstractor = Abstractor(world)
         self.observer = world.spec.grounding.observer
+        self._me = world._index[self.observer]
         self.states: list[Mapping[str, str | None]] = [self.abstractor.state()]
+        self.symbols: list[Mapping[str | None, str]] = [world.grounder.true_symbols(self._me)]
         self.moves: list[str | None] = []
         self.grounded: list[frozenset[str]] = []
         self.decided: list[str | None] = []
@@ -119,6 +124,7 @@ class TrajectoryRecorder:
     def after(self) -> None:
         """Read the state the tick left."""
         self.states.append(self.abstractor.state())
+        self.symbols.append(self.world.grounder.true_symbols(self._me))
 
     def trajectory(self, path: str, header: Mapping[str, Any], scenario: Any) -> AbstractTrajectory:
         """The episode so far."""
@@ -130,6 +136,7 @@ class TrajectoryRecorder:
             tick_hz=float(w.tick_hz),
             variables=self.abstractor.variables,
             states=tuple(self.states),
+            symbols=tuple(self.symbols),
             moves=tuple(self.moves),
             grounded=tuple(self.grounded),
             decided=tuple(self.decided),
