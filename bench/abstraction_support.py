@@ -19,7 +19,7 @@ from pathlib import Path
 from game_server.abstract_log import read_abstract_trajectory
 from game_server.model_trajectory import support_check
 from npc_agent.arena import ArenaConfig, run_arena
-from planner.compile import compile_model
+from planner.pogsmdp.compile import compile_model
 from scenarios.loader import list_scenarios, load_scenario
 
 

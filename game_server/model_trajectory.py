@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from planner.pogsmdp import POGSMDPModel
-from planner.pogsmdp_expr import evaluate
+from planner.pogsmdp.expr import evaluate
+from planner.pogsmdp.model import POGSMDPModel
 
 __all__ = [
     "ModelStep",

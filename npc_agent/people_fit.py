@@ -35,8 +35,8 @@ import numpy as np
 
 from game_server.abstract_log import AbstractTrajectory, TrajectoryError, read_abstract_trajectory
 from game_server.model_trajectory import state_row
-from planner.pogsmdp import Event, POGSMDPModel
-from planner.pogsmdp_expr import evaluate, variables_of
+from planner.pogsmdp.expr import evaluate, variables_of
+from planner.pogsmdp.model import Event, POGSMDPModel
 
 __all__ = ["FitError", "PeopleFit", "event_spells", "fit_people_model", "log_paths"]
 
@@ -260,8 +260,8 @@ def _confusions(
 def _phases(event: Event, delay: Any, dt: float) -> int | None:
     from dataclasses import replace
 
-    from planner.compile import event_chain
-    from planner.errors import ModelError
+    from planner.core.errors import ModelError
+    from planner.pogsmdp.compile import event_chain
 
     try:
         _, rep = event_chain(replace(event, delay=delay), dt, "phase", None)

@@ -39,8 +39,8 @@ from typing import Any, Final
 
 import numpy as np
 
-from planner.pogsmdp import ObservationVar, Variable
-from planner.pogsmdp_expr import evaluate, variables_of
+from planner.pogsmdp.expr import evaluate, variables_of
+from planner.pogsmdp.model import ObservationVar, Variable
 from scenarios.durations import TimeBase
 from scenarios.errors import ScenarioError
 from scenarios.model_section import parse_delay

@@ -19,7 +19,7 @@ disabled first). This module answers, with nothing but numpy and scipy:
 :meth:`DelayFit.delay_spec` writes a fit in the scenario language's delay syntax (a
 phase-type fit is ``{dist: erlang_mixture, weights, k, means}``, a delay kind the
 scenario loader, the compiler and the world's sampler all understand), and
-:meth:`DelayFit.delay` builds the :mod:`planner.delays` delay directly.
+:meth:`DelayFit.delay` builds the :mod:`planner.timing.delays` delay directly.
 
 Contract with ``comity fit`` and the population bench (see the issue-12 notes): the
 names ``DelaySample``, ``DelayFit`` (``family, params, loglik, aic, heldout_loglik, n,
@@ -293,12 +293,12 @@ class DelayFit:
         raise ValueError(f"DelayFit.delay_spec: unknown family {self.family!r}")  # pragma: no cover
 
     def delay(self) -> Any:
-        """The fit as a :class:`planner.delays.Delay` (what the spec loads as).
+        """The fit as a :class:`planner.timing.delays.Delay` (what the spec loads as).
 
         Raises:
-            planner.errors.ModelError: if the parameters do not make a valid delay.
+            planner.core.errors.ModelError: if the parameters do not make a valid delay.
         """
-        from planner.delays import Empirical, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
+        from planner.timing.delays import Empirical, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
 
         p = self.params
         if self.family == "exponential":

@@ -8,7 +8,7 @@ import pytest
 
 from game_server.abstract_log import TrajectoryError, read_abstract_trajectory
 from game_server.model_trajectory import support_check
-from planner.compile import compile_model
+from planner.pogsmdp.compile import compile_model
 from scenarios.errors import ScenarioError
 from scenarios.loader import DATA_DIR, list_scenarios, load_scenario, load_scenario_text
 from tests.people.conftest import play_logs
