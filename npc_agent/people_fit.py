@@ -348,7 +348,7 @@ def fit_people_model(
         if v.hidden:
             priors[v.name], pr_report[v.name] = _prior(trajs, model, v.name)
     observations, ob_report = _confusions(trajs, model, min_observed, res.notes)
-    pops = sorted({str((t.header.get("conditions") or {}).get("players") or "unknown") for t in trajs})
+    pops = sorted({_population(t.header) for t in trajs})
     res.document = {
         "people_model": 1,
         "scenario": sc.name,
@@ -368,6 +368,15 @@ def fit_people_model(
         },
     }
     return res
+
+
+def _population(header: Mapping[str, Any]) -> str:
+    """Who the people of a log were: the arena's ``players``, ``people`` for seats played through a client."""
+    players = (header.get("conditions") or {}).get("players")
+    if players:
+        return str(players)
+    kinds = {(s or {}).get("kind") for s in (header.get("seats") or {}).values() if (s or {}).get("role") == "person"}
+    return "people" if "human" in kinds else "unknown"
 
 
 def _describe(delay: Any) -> str:

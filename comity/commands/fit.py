@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from typing import Any
 
 from comity.commands._scenario_args import command_error
@@ -102,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
             encoding="utf-8",
         )
     except OSError as e:
-        print(f"comity fit: error: cannot write {args.out}: {e}")
+        print(f"comity fit: error: cannot write {args.out}: {e}", file=sys.stderr)
         return 1
     if args.plot:
         from npc_agent.people_fit_plot import plot_fits

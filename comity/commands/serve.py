@@ -252,7 +252,7 @@ def build_server(
             "overrides": dict(overrides or {}),
             "world_tick_hz": sc.tick_hz,
             "questionnaire": questionnaire,
-            "people_model": people_model_info(sc),
+            "people_model": people_model_info(sc, "people"),
         },
         fsync_every=fsync_every,
         questionnaire_timeout_s=questionnaire_timeout_s,

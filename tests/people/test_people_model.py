@@ -112,3 +112,15 @@ def test_arena_logs_and_json_record_the_people_model(tmp_path: Path, capsys: pyt
     header = json.loads(log.read_text(encoding="utf-8").splitlines()[0])
     assert header["conditions"]["people_model"]["path"] == str(f)
     assert verify_log(log).ok  # replay rebuilds the scenario's own world
+
+
+def test_serve_records_the_people_model_in_the_log_header(tmp_path: Path) -> None:
+    from comity.commands.serve import build_server
+
+    f = tmp_path / "pm.yaml"
+    f.write_text(GOOD, encoding="utf-8")
+    server = build_server(port=0, log_dir=str(tmp_path), npc="scripted", people_model=str(f))
+    config = server.lobby.config
+    assert config.content_hash == load_scenario("elevator").content_hash  # replay rebuilds the scenario's world
+    pm = config.conditions["people_model"]
+    assert pm["sha256"] == load_people_model(f).sha256 and pm["run_population"] == "people"
