@@ -13,7 +13,8 @@
    fewer than ``min_observed`` observed firings keeps the scenario's authored delay
    (the report says so and why);
 4. each hidden variable's prior from its true values at the episodes' start (add-one
-   smoothed, so no value gets probability 0 from a few episodes);
+   smoothed, so no value gets probability 0 from a few episodes; the report gives the
+   counts and 95 % Wilson intervals);
 5. each observation channel's confusion given a hidden variable: at the NPC's decision
    steps where the model's channel picks out that variable's value, the grounding
    rules' symbol (the person's behaviour, read noise-free), composed with the
@@ -35,6 +36,7 @@ import numpy as np
 
 from game_server.abstract_log import AbstractTrajectory, TrajectoryError, read_abstract_trajectory
 from game_server.model_trajectory import state_row
+from npc_agent.arena_stats import wilson
 from planner.pogsmdp.expr import evaluate, variables_of
 from planner.pogsmdp.model import Event, POGSMDPModel
 
@@ -175,7 +177,8 @@ def _prior(trajs: Sequence[AbstractTrajectory], model: POGSMDPModel, var: str) -
     n = sum(counts.values())
     k = len(v.values)
     prior = {val: (c + 1) / (n + k) for val, c in counts.items()}
-    return prior, {"n": n, "counts": counts, "smoothing": "add-one"}
+    interval = {val: [round(x, 4) for x in wilson(c, n)] for val, c in counts.items()}
+    return prior, {"n": n, "counts": counts, "smoothing": "add-one", "interval_95": interval}
 
 
 def _channel_given(model: POGSMDPModel, ch: Any) -> int | None:
@@ -403,7 +406,10 @@ def fit_summary(doc: Mapping[str, Any]) -> str:
             )
     for var, p in (doc.get("priors") or {}).items():
         r = (fit.get("priors") or {}).get(var, {})
-        lines.append(f"  prior {var}: {p} from {r.get('n')} episode(s) {r.get('counts')} (add-one smoothed)")
+        lines.append(
+            f"  prior {var}: {p} from {r.get('n')} episode(s) {r.get('counts')} (add-one smoothed; "
+            f"95% Wilson intervals {r.get('interval_95')})"
+        )
     for ch, o in (doc.get("observations") or {}).items():
         steps = ((fit.get("observations") or {}).get(ch) or {}).get("steps")
         lines.append(f"  observation {ch} given {o['given']}: {o['confusion']} (steps per value {steps})")

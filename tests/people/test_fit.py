@@ -110,3 +110,26 @@ def test_modelled_return_separates_controllers_that_tie_on_goals() -> None:
     assert t["modelled_diff"] != 0
     assert set(t["modelled_agents"]) == {"npc", "player"}
     assert all(np.isfinite(r["modelled_return"]) for r in recs)
+
+
+def test_logs_without_the_truth_a_prior_needs_are_a_clear_error(tmp_path: Path, capsys) -> None:
+    from npc_agent.arena import ArenaConfig, run_arena
+    from tests.people.test_abstraction import _elevator_with
+
+    f = tmp_path / "elevator.yaml"
+    f.write_text(
+        _elevator_with(
+            "  abstraction:\n"
+            "    door: [{when: {door_open: true}, value: open}, {value: closed}]\n"
+            "    robot: [{when: {npc_in_cabin: true}, value: inside}, {value: outside}]\n"
+            "    passenger: [{when: {passenger_in_cabin: false, passenger_in_doorway: false}, value: outside},"
+            " {value: inside}]\n"
+            "    intent: {undetermined: a world without intentions in its logs}\n"
+        ),
+        encoding="utf-8",
+    )
+    d = tmp_path / "logs"
+    run_arena(ArenaConfig(str(f), npcs=("reactive",), episodes=2, log_dir=str(d)), progress=False)
+    assert main(["fit", str(d), "--scenario", str(f), "--out", str(tmp_path / "x.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "carries no true value of 'intent'" in err and "its prior cannot be fitted" in err
