@@ -6,6 +6,7 @@ lognormal, mean 3 s) and then gets off, or rides on. Then runs ``comity fit`` on
 sessions and plays once more with ``--people-model``. Needs tmux.
 
     .venv/bin/python bench/people_loop.py --sessions 5 --out out/people_loop
+    .venv/bin/python bench/people_loop.py --sessions 20 --npc scripted --out out/people_loop20
 """
 
 from __future__ import annotations
@@ -39,11 +40,11 @@ def _wait(s: str, text: str, timeout: float = 120.0) -> str:
     raise TimeoutError(f"never saw {text!r}; screen:\n{_screen(s)}")
 
 
-def play(out: Path, seed: int, rng: np.random.Generator, people_model: str | None) -> None:
-    """One ``comity play`` session (one episode) as the person."""
+def play(out: Path, seed: int, rng: np.random.Generator, people_model: str | None, npc: str = "pogsmdp") -> None:
+    """One ``comity play`` session (one episode) as the person, against ``npc``."""
     s = f"comity-loop-{seed}"
     cmd = [sys.executable, "-m", "comity", "play", "--seed", str(seed), "--log-dir", str(out / "sessions"),
-           "--npc", "pogsmdp", "--name", "loop"]  # fmt: skip
+           "--npc", npc, "--name", "loop"]  # fmt: skip
     if people_model:
         cmd += ["--people-model", people_model, "--log-dir", str(out / "after")]
     _tmux("new-session", "-d", "-s", s, "-x", "110", "-y", "32", " ".join(cmd) + " 2>>" + str(out / "stderr.txt"))
@@ -72,12 +73,13 @@ def main() -> None:
     ap.add_argument("--sessions", type=int, default=5)
     ap.add_argument("--out", default="out/people_loop")
     ap.add_argument("--seed", type=int, default=100)
+    ap.add_argument("--npc", default="pogsmdp", help="the NPC of the sessions fitted from (the last one is pogsmdp)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(args.seed)
     for i in range(args.sessions):
-        play(out, args.seed + i, rng, None)
+        play(out, args.seed + i, rng, None, args.npc)
     pm = out / "people.yaml"
     subprocess.run([sys.executable, "-m", "comity", "fit", str(out / "sessions"), "--scenario", "elevator",
                     "--out", str(pm)], check=True)  # fmt: skip
