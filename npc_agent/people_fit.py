@@ -232,8 +232,8 @@ def _confusions(
             for tick in range(k, len(t.states), k):  # what the NPC observes at its decisions
                 row = state_row(model, t.states[tick])[0]
                 case = next((c for c in ch.cases if bool(evaluate(c.when, row[None, :])[0])), None)
-                if case is None or variables_of(case.when) != {gi}:
-                    continue
+                if case is None or not variables_of(case.when) <= {gi}:
+                    continue  # the symbol depends on something else here (door closed, person gone)
                 sym = t.symbols[tick].get(wch.name)
                 val = t.states[tick].get(given.name)
                 if sym in symbols and val is not None:
@@ -337,6 +337,11 @@ def fit_people_model(
         except InsufficientData as e:
             res.notes.append(f"event {ev.name}: {e}: kept the authored delay {_describe(ev.delay)}")
             ev_report[ev.name] = {**entry, "status": "authored", "reason": str(e)}
+            continue
+        except (ArithmeticError, ValueError) as e:  # the library could not fit this sample
+            why = f"the fit failed ({type(e).__name__}: {e})"
+            res.notes.append(f"event {ev.name}: {why}: kept the authored delay {_describe(ev.delay)}")
+            ev_report[ev.name] = {**entry, "status": "authored", "reason": why}
             continue
         res.fits[ev.name] = fit
         events[ev.name] = fit.delay_spec()

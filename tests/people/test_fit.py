@@ -133,3 +133,15 @@ def test_logs_without_the_truth_a_prior_needs_are_a_clear_error(tmp_path: Path, 
     assert main(["fit", str(d), "--scenario", str(f), "--out", str(tmp_path / "x.yaml")]) == 2
     err = capsys.readouterr().err
     assert "carries no true value of 'intent'" in err and "its prior cannot be fitted" in err
+
+
+def test_a_sample_the_library_cannot_fit_keeps_the_authored_delay(logs_root: Path, tmp_path: Path, capsys) -> None:
+    """On the bridge every crossing takes exactly as long (a fixed walk): the fit must not crash."""
+    logs = play_logs(logs_root, "narrow_bridge", "scripted:polite", 6)
+    out = tmp_path / "bridge.yaml"
+    assert main(["fit", str(logs), "--scenario", "narrow_bridge", "--out", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    ev = rep["fit"]["events"]["player_crosses"]
+    assert ev["status"] in ("fitted", "authored") and ev["n"] >= 5
+    assert rep["fit"]["events"]["player_backs_off"]["status"] == "authored"  # polite players never meet face to face
+    apply_people_model(load_scenario("narrow_bridge"), load_people_model(out))
