@@ -38,6 +38,7 @@ from planner.core.pomdp import POMDP
 from planner.pogsmdp.expr import evaluate
 from planner.pogsmdp.model import Event, POGSMDPModel
 from planner.pogsmdp.reach import EPS, Chain, Reachable, prepare, reachable
+from planner.timing.delays import ErlangMixture
 from planner.timing.ph_cph import fit_cph
 from planner.timing.ph_fit import fit_dph, memoryless
 from planner.timing.phase_type import DiscretePH
@@ -123,8 +124,6 @@ def _stationary(ph: DiscretePH) -> np.ndarray:
 
 def _is_exact_phase_type(delay: object, max_phases: int | None) -> bool:
     """Whether ``delay`` is a phase-type delay that compiles as its own chain (within ``max_phases``)."""
-    from planner.timing.delays import ErlangMixture
-
     return isinstance(delay, ErlangMixture) and (max_phases is None or delay.n_phases <= max_phases)
 
 

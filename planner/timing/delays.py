@@ -31,6 +31,7 @@ import numpy as np
 from scipy import special, stats
 
 from planner.core.errors import ModelError
+from planner.timing.phase_type import ContinuousPH
 
 __all__ = [
     "DELAY_KINDS",
@@ -561,14 +562,12 @@ class ErlangMixture(Delay):
         """The number of phases of the chain, ``sum(k)``."""
         return int(sum(self.k))
 
-    def phase_type(self) -> object:
+    def phase_type(self) -> ContinuousPH:
         """Return the equivalent :class:`planner.timing.phase_type.ContinuousPH` (``sum(k)`` phases).
 
         Branch ``j`` is a chain of ``k[j]`` phases at rate ``k[j] / means[j]``, entered at
         its first phase with probability ``weights[j]``; only its last phase exits.
         """
-        from planner.timing.phase_type import ContinuousPH
-
         w, _, rates = self._arrays()
         K = self.n_phases
         alpha = np.zeros(K)
@@ -652,12 +651,15 @@ class ErlangMixture(Delay):
         return rng.gamma(kk[branch], 1.0 / rates[branch])
 
     def describe(self) -> str:
-        """Return e.g. ``"erlang mixture 0.3 x erlang-1 (mean 1 s) + 0.7 x erlang-4 (mean 6 s) (mean 4.5 s, ...)"``."""
+        """Return a line with each branch and the mixture's mean and cv.
+
+        E.g. ``"erlang_mixture 0.3 x erlang-1 (mean 1 s) + 0.7 x erlang-4 (mean 6 s) (mean 4.5 s, cv 0.765)"``.
+        """
         parts = " + ".join(
             f"{_fmt(w)} x erlang-{k} (mean {_fmt(m)} s)"
             for w, k, m in zip(self.weights, self.k, self.means, strict=True)
         )
-        return f"erlang mixture {parts} ({self._summary()})"
+        return f"erlang_mixture {parts} ({self._summary()})"
 
 
 # --------------------------------------------------------------------------- specs

@@ -130,7 +130,7 @@ class DelaySample:
         bad = np.flatnonzero(~np.isfinite(d) | (d < 0.0))
         if bad.size:
             i = int(bad[0])
-            raise ValueError(f"DelaySample: durations[{i}] = {d[i]!r} must be a finite number of seconds >= 0")
+            raise ValueError(f"DelaySample: durations[{i}] = {float(d[i])!r} must be a finite number of seconds >= 0")
         object.__setattr__(self, "durations", d)
         object.__setattr__(self, "observed", o)
 
@@ -414,8 +414,8 @@ def _fit_raw(
         count = int(min(max(sample.n_observed, 10), _EMPIRICAL_POINTS))
         params: dict[str, float | list[float]] = {
             "samples": [float(v) for v in curve.quantiles(count)],
-            "times": [float(v) for v in curve.times[1:]],
-            "survival": [float(v) for v in curve.surv[1:]],
+            "times": [float(v) for v in times],
+            "survival": [float(v) for v in surv],
             "tail_mean": curve.tail_mean,
         }
         steps = int(times.size) + (1 if curve.surv[-1] > 0 else 0)
