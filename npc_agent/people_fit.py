@@ -40,7 +40,7 @@ from npc_agent.arena_stats import wilson
 from planner.pogsmdp.expr import evaluate, variables_of
 from planner.pogsmdp.model import Event, POGSMDPModel
 
-__all__ = ["FitError", "PeopleFit", "event_spells", "fit_people_model", "log_paths"]
+__all__ = ["FitError", "PeopleFit", "event_spells", "fit_people_model", "fit_summary", "log_paths"]
 
 
 class FitError(ValueError):
