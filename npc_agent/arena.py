@@ -27,20 +27,26 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from game_server.abstract_log import TrajectoryRecorder
-from game_server.controllers import build_controller
+from game_server.controllers import ControllerContext
 from game_server.model_trajectory import modelled_return
 from game_server.replay import trajectory_hash
 from game_server.world import World
-from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, prepare
+from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyController, prepare
+from npc_agent.factory import npc_controller
 from npc_agent.population import fill_seats
-from npc_agent.registry import register_plans
 from npc_agent.tracking import score_track
 from scenarios.people_model import people_model_info
+
+if TYPE_CHECKING:
+    from game_server.session_log import SessionLog
+    from npc_agent.cache import PolicyCache
+    from scenarios.loader import Scenario
+    from scenarios.world_spec import WorldSpec
 
 __all__ = ["ArenaConfig", "BACKENDS", "episode_seed", "play_arena_episode", "prepare_plans", "run_arena"]
 
@@ -84,7 +90,12 @@ def episode_seed(seed: int, index: int) -> int:
 
 
 def prepare_plans(
-    scenario: Any, npcs: Sequence[str], options: PlanOptions, *, cache: Any = None, quiet: bool = False
+    scenario: Scenario,
+    npcs: Sequence[str],
+    options: PlanOptions,
+    *,
+    cache: PolicyCache | None = None,
+    quiet: bool = False,
 ) -> dict[str, Plan]:
     """Compile and solve (cached) every policy kind in ``npcs``.
 
@@ -100,14 +111,16 @@ def prepare_plans(
     return plans
 
 
-def _npc_seat(spec: Any) -> str:
+def _npc_seat(spec: WorldSpec) -> str:
     for sid, seat in spec.seats.items():
         if seat.role == "npc":
             return sid
     raise ValueError(f"scenario {spec.name!r} has no NPC seat")
 
 
-def _open_log(log_dir: str, scenario: Any, kind: str, index: int, seed: int, players: str, world: World) -> Any:
+def _open_log(
+    log_dir: str, scenario: Scenario, kind: str, index: int, seed: int, players: str, world: World
+) -> SessionLog:
     from game_server.session_log import SessionLog, software_versions
 
     log = SessionLog.create(log_dir, scenario.name, f"arena-{kind.replace(':', '_')}-{index:05d}")
@@ -137,7 +150,7 @@ def _open_log(log_dir: str, scenario: Any, kind: str, index: int, seed: int, pla
 
 
 def play_arena_episode(
-    scenario: Any,
+    scenario: Scenario,
     plans: Mapping[str, Plan],
     kind: str,
     players: str,
@@ -162,13 +175,14 @@ def play_arena_episode(
     Returns:
         ``{kind, index, seed, npc_success, people_success, joint_success, reward,
         episode_s, npc_goal_s, ticks_blocking, ticks_blocked, deadlock, reason,
-        intentions, profile, decisions, tracking}``.
+        intentions, profile, decisions, resyncs, tracking}`` (``resyncs``: the NPC's
+        belief updates resynchronised after an observation of zero probability).
     """
     spec = scenario.world
     npc_id = _npc_seat(spec)
     world = World(spec, seed)
-    register_plans(scenario, plans)  # the named controller finds these plans (also in a worker process)
-    npc = build_controller(kind if kind in KINDS else "reactive:" + kind.partition(":")[2], npc_id)
+    name = kind if kind in KINDS else "reactive:" + kind.partition(":")[2]
+    npc = npc_controller(name, ControllerContext(npc_id, scenario), plans)  # the plans prepared before any episode
     controllers = {npc_id: npc, **fill_seats(spec, [npc_id], default=players)}
     rng = np.random.default_rng([seed, 2])
     log = _open_log(log_dir, scenario, kind, index, seed, players, world) if log_dir else None
@@ -246,6 +260,7 @@ def play_arena_episode(
         "intentions": intentions,
         "profile": "+".join(intentions[k] for k in sorted(intentions)) or "-",
         "decisions": decisions,
+        "resyncs": npc.resyncs if isinstance(npc, PolicyController) else 0,
         "tracking": tracking,
     }
     if recorder is not None:  # the scenario's own return along the episode (game_server.model_trajectory)
@@ -260,7 +275,7 @@ def play_arena_episode(
 _STATE: dict[str, Any] = {}
 
 
-def _init_worker(scenario: Any, plans: Mapping[str, Plan], players: str, log_dir: str | None, keep: bool) -> None:
+def _init_worker(scenario: Scenario, plans: Mapping[str, Plan], players: str, log_dir: str | None, keep: bool) -> None:
     _STATE.update(scenario=scenario, plans=plans, players=players, log_dir=log_dir, keep=keep)
 
 
@@ -302,9 +317,9 @@ def _run_ray(tasks: list[tuple[str, int, int]], state: tuple, workers: int, tick
 def run_arena(
     config: ArenaConfig,
     *,
-    scenario: Any = None,
+    scenario: Scenario | None = None,
     plans: Mapping[str, Plan] | None = None,
-    cache: Any = None,
+    cache: PolicyCache | None = None,
     progress: bool = True,
 ) -> list[dict[str, Any]]:
     """Run every controller on the same episodes.
