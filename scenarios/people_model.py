@@ -264,7 +264,8 @@ def apply_people_model(scenario: Any, pm: PeopleModel) -> Any:
             pm,
             ("content_hash",),
             f"this people model was fitted for {pm.scenario!r} content hash {pm.content_hash}, but the scenario "
-            f"(with its --set overrides) has content hash {scenario.content_hash}",
+            f"(with its --set overrides) has content hash {scenario.content_hash}: fit again from logs of this "
+            "version, or delete the file's content_hash line to apply it anyway",
         )
     model = scenario.model
     base = TimeBase(scenario.tick_hz, model.step_seconds)
