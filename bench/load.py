@@ -13,7 +13,7 @@ measures for ``--seconds``, then stops the server with SIGTERM. The modes:
 ``shared`` is the server as it ships (a state encoded once per instance and framed
 once for its observers, written to each idle client at once, queued for a busy one);
 ``naive`` encodes each client's state separately and awaits each send in turn
-inside the tick (``--broadcast naive``), for comparison.
+inside the tick (``bench/naive_broadcast.py``, outside the server), for comparison.
 
 The server writes each tick's wall-clock time and lateness into its session log;
 only the ticks inside the measurement window count (not the connection phase or
@@ -297,9 +297,10 @@ def _pinned(cpus: set[int] | None, then=None):
 def _start_server(
     mode: str, hz: float, log_dir: str, sets: list[str], scenario: str, cpus: set[int] | None = None
 ) -> tuple[subprocess.Popen, int]:
-    cmd = [sys.executable, "-m", "comity", "serve", "--port", "0", "--tick-hz", str(hz), "--log-dir", log_dir]
-    cmd += ["--scenario", scenario]
-    cmd += ["--broadcast", mode, "--grace", "5"]
+    serve = ["-m", "comity", "serve"] if mode == "shared" else [str(Path(__file__).with_name("naive_broadcast.py"))]
+    cmd = [sys.executable, *serve, "--port", "0", "--tick-hz", str(hz), "--log-dir", log_dir]
+    cmd += ["--scenario", scenario, "--grace", "5"]
+    cmd += ["--max-instances-per-address", "0", "--hello-rate", "0"]  # every client comes from 127.0.0.1
     for s in sets:
         cmd += ["--set", s]
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=_pinned(cpus, _raise_fd_limit))
@@ -316,7 +317,7 @@ def _start_server(
     raise RuntimeError(f"the server did not start: {proc.stderr.read()}")
 
 
-#: The server setups compared (``comity serve --broadcast MODE``).
+#: The server setups compared (``shared``: ``comity serve``; ``naive``: ``bench/naive_broadcast.py``).
 MODES: Final = ("shared", "naive")
 
 #: The stall meter asks to wake this often, and records a wake-up later than the slack.

@@ -7,32 +7,36 @@ Rules of this module:
 - Connections never call the world: they call :meth:`Instance.submit_action`,
   :meth:`Instance.submit_chat` and :meth:`Instance.submit_answer`, which only
   record the request; the tick task applies them.
-- The tick task runs at a fixed rate scheduled against ``loop.time()`` (tick *k*
-  is due at ``start + k / hz``, so errors do not accumulate; ``start`` is offset by
-  a golden-ratio fraction of a period per instance, so instances that start
-  together still tick at evenly spread moments); a tick that starts
-  more than a quarter period late counts as late, and a tick more than a whole
-  period late skips the schedule forward instead of bursting.
+- The jobs are split: :mod:`game_server.tick_schedule` says when a tick is due,
+  :mod:`game_server.seating` fills the seats and collects their actions,
+  :mod:`game_server.broadcast` sends the state, :mod:`game_server.questionnaire_phase`
+  checks answers, :mod:`game_server.session_log` writes the typed records; this
+  module runs the episode through its phases (:mod:`game_server.phases`).
 - A controller's slow part (``decide``) runs in a worker thread through
   ``loop.run_in_executor``; its result is applied at the next tick it is ready
   for (until then its avatar stays).
-- Episode phases are an enum with a transition table; an illegal transition
-  raises :class:`PhaseError` (our bug, an ``AssertionError``).
+- Nothing one client sends can end another's episode: text is checked by the
+  protocol, and any exception in a tick ends only that instance, with
+  ``internal_error`` in its footer and every client closed with a reason.
+- A log that cannot be written (a full disk) ends the episode cleanly: clients are
+  closed with 1011 and the reason, and ``on_log_failure`` tells the server.
 """
 
 from __future__ import annotations
 
 import asyncio
 import dataclasses
-import enum
 import logging
-import secrets
 import time
-from collections.abc import Mapping
-from typing import Any, Final
+from collections.abc import Callable, Mapping
+from typing import Any
 
 from game_server import protocol
+from game_server.broadcast import Broadcaster, BroadcasterFactory, SharedBroadcast, named_snapshot, public_events
+from game_server.phases import Phase, PhaseError, next_phase
+from game_server.questionnaire_phase import Questionnaire
 from game_server.replay import trajectory_hash
+from game_server.seating import SeatTable
 from game_server.seats import (
     DEFAULT_QUESTIONNAIRE,
     Controller,
@@ -43,11 +47,20 @@ from game_server.seats import (
     Seat,
     SeatKind,
     TickStats,
-    _action_name,
-    _is_split,
     _json_safe,
 )
-from game_server.session_log import SessionLog, software_versions
+from game_server.session_log import (
+    AnswerRecord,
+    FooterRecord,
+    HeaderRecord,
+    LogRecord,
+    LogWriteError,
+    SeatRecord,
+    SessionLog,
+    TickRecord,
+    software_versions,
+)
+from game_server.tick_schedule import TickSchedule, phase_offset
 
 __all__ = [
     "DEFAULT_QUESTIONNAIRE",
@@ -67,29 +80,8 @@ __all__ = [
 
 log = logging.getLogger("comity.instance")
 
-
-class Phase(enum.IntEnum):
-    """Episode phases of an instance."""
-
-    WAITING = 0  #: seats still open; no ticks
-    RUNNING = 1  #: ticking
-    ENDED = 2  #: world done; questionnaire open
-    CLOSED = 3  #: footer written; nothing more happens
-
-
-_PHASES: Final[dict[tuple[Phase, str], Phase]] = {
-    (Phase.WAITING, "start"): Phase.RUNNING,
-    (Phase.WAITING, "stop"): Phase.CLOSED,
-    (Phase.RUNNING, "end"): Phase.ENDED,
-    (Phase.RUNNING, "stop"): Phase.CLOSED,
-    (Phase.ENDED, "close"): Phase.CLOSED,
-    (Phase.ENDED, "stop"): Phase.CLOSED,
-    (Phase.CLOSED, "stop"): Phase.CLOSED,
-}
-
-
-class PhaseError(AssertionError):
-    """An illegal phase transition: a bug in the server, never the client's fault."""
+#: Close code and reason of every connection when the session log cannot be written.
+LOG_FAILED_CLOSE = 1011
 
 
 class Instance:
@@ -101,6 +93,8 @@ class Instance:
         seed: the seed it was built with (logged).
         config: shared settings.
         factories: seat kind -> controller factory (``npc`` and ``scripted``).
+        broadcaster: builds the state fan-out (default :class:`SharedBroadcast`).
+        on_log_failure: called once with the error if the session log cannot be written.
     """
 
     def __init__(
@@ -110,51 +104,41 @@ class Instance:
         seed: int,
         config: InstanceConfig,
         factories: Mapping[str, ControllerFactory],
+        *,
+        broadcaster: BroadcasterFactory | None = None,
+        on_log_failure: Callable[[OSError], None] | None = None,
     ) -> None:
         self.id = instance_id
         self.world = world
         self.seed = seed
         self.config = config
-        self.factories = factories
         self.phase = Phase.WAITING
         self.stats = TickStats()
         self.observers: list[Member] = []
-        self.seats: dict[str, Seat] = {}
         self.log: SessionLog | None = None
         self.outcome: Any = None
         self.metrics: dict[str, Any] = {}
+        #: why the instance closed (``None`` while open)
+        self.reason: str | None = None
+        #: the address of the client that opened it (``None``: the server or a study)
+        self.opened_by: str | None = None
+        self.closed_at: float | None = None
         self._chat: list[tuple[Seat, str, str]] = []
         self._notices: list[str] = []
         self._started = asyncio.Event()
         self._finished = asyncio.Event()
         self._ended_at = 0.0
-        self.closed_at: float | None = None
         self._task: asyncio.Task[None] | None = None
-        self._naive_out: list[tuple[Any, str]] = []
-        number = int("".join(c for c in instance_id if c.isdigit()) or 0)
-        self._phase = (number * 0.6180339887498949) % 1.0  # golden-ratio spacing of tick phases
+        self._on_log_failure = on_log_failure
         self._map = tuple(world.map_rows())
-        for agent in world.agent_ids:
-            role = str(world.roles[agent])
-            kind = config.seats.get(agent) or self._default_kind(role)
-            seat = Seat(agent, role, SeatKind(kind))
-            self.seats[agent] = seat
-            self._give_controller(seat)
+        self._schedule = TickSchedule(config.tick_hz, phase_offset(instance_id), self.stats)
+        self.seat_table = SeatTable(world, seed, config, factories, self._seat_changed, self._notices.append)
+        self.seats: dict[str, Seat] = self.seat_table.seats
+        self.questionnaire = Questionnaire(config, self.seat_table)
+        make = broadcaster or SharedBroadcast
+        self._broadcaster: Broadcaster = make(self.seat_table, self.observers, world)
 
-    # ------------------------------------------------------------ seats
-
-    def _default_kind(self, role: str) -> SeatKind:
-        if role == "npc":
-            return SeatKind.NPC
-        if role == "person" and not any(s.kind == SeatKind.HUMAN for s in self.seats.values()):
-            return SeatKind.HUMAN
-        return SeatKind.SCRIPTED
-
-    def _give_controller(self, seat: Seat) -> None:
-        kind = "npc" if seat.role == "npc" else "scripted"
-        factory = self.factories.get(kind) or self.factories.get("scripted")
-        if seat.kind in (SeatKind.NPC, SeatKind.SCRIPTED) and factory is not None:
-            seat.controller = factory(self.world, seat.agent_id, self.seed)
+    # ------------------------------------------------------------ joining
 
     def free_seat(self, role: protocol.Role) -> Seat | None:
         """The seat a new client with ``role`` would take here, or ``None``.
@@ -167,14 +151,7 @@ class Instance:
         """
         if self.phase not in (Phase.WAITING, Phase.RUNNING):
             return None
-        for seat in self.seats.values():
-            if not seat.open:
-                continue
-            if role == "player" and seat.kind == SeatKind.HUMAN and self.phase == Phase.WAITING:
-                return seat
-            if role == "npc" and seat.role == "npc":
-                return seat
-        return None
+        return self.seat_table.free_seat(role, waiting=self.phase == Phase.WAITING)
 
     def welcome(self, seat: Seat | None, token: str, role: protocol.Role) -> protocol.Welcome:
         """The welcome message for a client who took ``seat`` (``None``: an observer)."""
@@ -189,7 +166,7 @@ class Instance:
             float(self.config.tick_hz),
             quest,
             role,
-            {s.agent_id: s.kind.value for s in self.seats.values()},
+            {s.agent_id: s.kind.value for s in self.seat_table},
             phase,  # type: ignore[arg-type]
             dict(self.config.study) if self.config.study else None,
             self.config.start_on_action and self.phase == Phase.WAITING,
@@ -209,21 +186,12 @@ class Instance:
         """
         if not self.config.start_on_action or self.phase != Phase.WAITING:
             return None
-        snap = self._named_snapshot()
+        snap = named_snapshot(self.world, self.seat_table)
         shared = protocol.state_shared_part(
             int(snap.get("tick", 0)), snap.get("entities", []), snap.get("objects", []), [], snap.get("timers"), None
         )
         common = protocol.encode_state_common(shared, [])
         return protocol.encode_state_for(common, seat.agent_id if seat else None, None)
-
-    def _named_snapshot(self) -> dict[str, Any]:
-        """The world's snapshot with the display names of the connected people on their entities."""
-        snap = self.world.snapshot()  # JSON-able by the World's contract
-        for ent in snap.get("entities", []):
-            seat = self.seats.get(ent.get("id"))
-            if seat is not None and seat.member is not None and seat.name:
-                ent["name"] = seat.name
-        return snap
 
     def take_seat(self, seat: Seat, member: Member, name: str) -> str:
         """Give ``seat`` to a newly connected client.
@@ -236,72 +204,34 @@ class Instance:
         Returns:
             The seat's new token.
         """
-        seat.member = member
-        seat.name = name
-        seat.token = secrets.token_urlsafe(18)
-        seat.participant = "P-" + secrets.token_hex(4)
-        seat.held_until = None
-        if seat.kind == SeatKind.NPC:
-            seat.controller = None  # a client took over the NPC's seat
-        self._seat_changed(seat, "join")
+        token = self.seat_table.take(seat, member, name)
         self._notices.append(f"{name} joined as {seat.agent_id}")
         self._maybe_start()
-        return seat.token
+        return token
 
     def rejoin(self, seat: Seat, member: Member) -> None:
         """Give a seat back to its token holder (a reconnect); an older live connection is closed."""
-        old = seat.member
-        if old is not None and old is not member:
-            old.close_soon(1000, "replaced by a newer connection with this token")
-        seat.member = member
-        seat.held_until = None
-        self._seat_changed(seat, "rejoin")
+        self.seat_table.rejoin(seat, member)
 
     def leave(self, member: Member, *, for_good: bool, now: float) -> None:
         """A client dropped (held for the grace period) or said bye (released at once)."""
         if member in self.observers:
             self.observers.remove(member)
             return
-        for seat in self.seats.values():
-            if seat.member is member:
-                seat.member = None
-                seat.action = "stay"
-                if for_good or self.phase == Phase.WAITING:
-                    self._release(seat)
-                else:
-                    seat.held_until = now + self.config.grace_s
-                self._seat_changed(seat, "bye" if for_good else "drop")
-
-    def _release(self, seat: Seat) -> None:
-        seat.token = None
-        seat.held_until = None
-        seat.member = None
-        if self.phase == Phase.RUNNING:
-            if seat.role == "npc" and seat.kind in (SeatKind.NPC, SeatKind.REMOTE):
-                factory = self.factories.get("npc")
-                seat.controller = factory(self.world, seat.agent_id, self.seed) if factory else None
-            elif self.factories.get("scripted") is not None:
-                seat.controller = self.factories["scripted"](self.world, seat.agent_id, self.seed)
-
-    def _seat_changed(self, seat: Seat, what: str) -> None:
-        if self.log is not None and not self.log.closed:
-            self.log.write(
-                {
-                    "kind": "seat",
-                    "tick": int(self.world.tick),
-                    "seat": seat.agent_id,
-                    "event": what,
-                    "participant": seat.participant,
-                    "controller": "client" if seat.member else ("local" if seat.controller else "none"),
-                }
-            )
+        self.seat_table.leave(
+            member, for_good=for_good, now=now, running=self.phase == Phase.RUNNING, waiting=self.phase == Phase.WAITING
+        )
 
     def seat_of_token(self, token: str) -> Seat | None:
         """The seat a token holds here, if any."""
-        for seat in self.seats.values():
-            if seat.token is not None and secrets.compare_digest(seat.token, token):
-                return seat
-        return None
+        return self.seat_table.seat_of_token(token)
+
+    def _seat_changed(self, seat: Seat, what: str) -> None:
+        self._write(
+            SeatRecord(
+                int(self.world.tick), seat.agent_id, what, seat.participant, self.seat_table.controller_kind(seat)
+            )  # type: ignore[arg-type]
+        )
 
     # ------------------------------------------------------------ requests from connections
 
@@ -320,83 +250,83 @@ class Instance:
         """Record one questionnaire answer and log it.
 
         Raises:
-            JoinError: ``no_questionnaire`` before the episode ends; ``invalid`` for an item
-                not asked or a value outside its scale (field names which).
+            JoinError: ``no_questionnaire`` before the episode ends or for a seat that is
+                not a person's; ``invalid`` for an item not asked or a value outside its
+                scale (field names which).
         """
         if self.phase != Phase.ENDED:
             raise JoinError("no_questionnaire", "the questionnaire opens when the episode ends")
-        spec = next((q for q in self.config.questionnaire if q["item"] == item), None)
-        if spec is None:
-            raise JoinError("invalid", f"field 'item': no questionnaire item {item!r}", "item")
-        if not spec["min"] <= value <= spec["max"]:
-            raise JoinError("invalid", f"field 'value': {value} is outside {spec['min']}..{spec['max']}", "value")
+        if not self.questionnaire.asked(seat):
+            raise JoinError("no_questionnaire", "only people are asked the questionnaire")
+        self.questionnaire.check(item, value)
         seat.answers[item] = value
-        if self.log is not None and not self.log.closed:
-            self.log.write(
-                {"kind": "answer", "participant": seat.participant, "seat": seat.agent_id, "item": item, "value": value}
-            )
-        if self._all_answered():
-            self.close(self._answered_reason())
+        self._write(AnswerRecord(seat.participant, seat.agent_id, item, value))
+        if self.questionnaire.all_answered():
+            self.close(self.questionnaire.reason())
 
-    def _answered_reason(self) -> str:
-        items = {q["item"] for q in self.config.questionnaire}
-        complete = all(items <= s.answers.keys() for s in self._humans())
-        return "answered" if complete else "participants_left"
+    # ------------------------------------------------------------ the log
 
-    def _humans(self) -> list[Seat]:
-        return [s for s in self.seats.values() if s.participant is not None and s.kind != SeatKind.REMOTE]
+    def _write(self, record: LogRecord) -> None:
+        """Write one record if the log is open; a failed write ends the episode (:meth:`_log_failed`)."""
+        if self.log is None or self.log.closed:
+            return
+        try:
+            self.log.write(record)
+        except LogWriteError as exc:
+            self._log_failed(exc)
 
-    def _all_answered(self) -> bool:
-        items = {q["item"] for q in self.config.questionnaire}
-        waiting = [s for s in self._humans() if s.member is not None or s.held_until is not None]
-        return all(items <= s.answers.keys() for s in waiting)
-
-    # ------------------------------------------------------------ phases
-
-    def _go(self, event: str) -> Phase:
-        new = _PHASES.get((self.phase, event))
-        if new is None:
-            raise PhaseError(f"instance {self.id}: event {event!r} is illegal in phase {self.phase.name}")
-        self.phase = new
-        return new
-
-    def _maybe_start(self) -> None:
-        if self.phase == Phase.WAITING and all(s.member is not None for s in self.seats.values() if s.needs_connection):
-            if self.config.start_on_action and not all(
-                s.acted for s in self.seats.values() if s.kind == SeatKind.HUMAN
-            ):
-                return
-            self._go("start")
-            self._open_log()
-            self._started.set()
+    def _log_failed(self, exc: OSError) -> None:
+        log.error("instance %s: %s; the episode is closed", self.id, exc)
+        if self._on_log_failure is not None:
+            self._on_log_failure(exc)
+        self.close("log_failed", detail=f"the session log cannot be written ({exc.strerror or exc})")
 
     def _open_log(self) -> None:
         if self.config.log_dir is None:
             return
-        self.log = SessionLog.create(
-            self.config.log_dir, self.config.scenario, self.id, fsync_every=self.config.fsync_every
-        )
-        self.log.header(
-            scenario=self.config.scenario,
-            content_hash=self.config.content_hash,
-            seed=self.seed,
-            instance=self.id,
-            tick_hz=self.config.tick_hz,
-            conditions=dict(self.config.conditions),
-            versions=dict(software_versions()),
-            seats={
-                s.agent_id: {
-                    "role": s.role,
-                    "kind": s.kind.value,
-                    "participant": s.participant,
-                    "controller": "client" if s.member else ("local" if s.controller else "none"),
-                }
-                for s in self.seats.values()
-            },
-            questionnaire=list(self.config.questionnaire),
-            map=list(self._map),
-            hash=trajectory_hash(self.world),
-        )
+        try:
+            self.log = SessionLog.create(
+                self.config.log_dir, self.config.scenario, self.id, fsync_every=self.config.fsync_every
+            )
+            self.log.write_header(
+                HeaderRecord(
+                    scenario=self.config.scenario,
+                    content_hash=self.config.content_hash,
+                    seed=self.seed,
+                    instance=self.id,
+                    tick_hz=self.config.tick_hz,
+                    conditions=dict(self.config.conditions),
+                    versions=dict(software_versions()),
+                    seats={
+                        s.agent_id: {
+                            "role": s.role,
+                            "kind": s.kind.value,
+                            "participant": s.participant,
+                            "controller": self.seat_table.controller_kind(s),
+                        }
+                        for s in self.seat_table
+                    },
+                    questionnaire=tuple(self.config.questionnaire),
+                    map=self._map,
+                    hash=trajectory_hash(self.world),
+                )
+            )
+        except (LogWriteError, FileExistsError) as exc:
+            self._log_failed(exc)
+
+    # ------------------------------------------------------------ phases
+
+    def _go(self, event: str) -> Phase:
+        self.phase = next_phase(self.phase, event, f"instance {self.id}")
+        return self.phase
+
+    def _maybe_start(self) -> None:
+        if self.phase == Phase.WAITING and self.seat_table.all_connected():
+            if self.config.start_on_action and not all(s.acted for s in self.seat_table if s.kind == SeatKind.HUMAN):
+                return
+            self._go("start")
+            self._started.set()
+            self._open_log()
 
     def start_task(self) -> asyncio.Task[None]:
         """Start the tick task (idempotent); it waits for the seats, then ticks."""
@@ -409,197 +339,93 @@ class Instance:
         await self._finished.wait()
 
     async def _run(self) -> None:
+        """The tick task: any exception ends this instance only (``internal_error``), never silently."""
+        try:
+            await self._episode()
+        except asyncio.CancelledError:
+            raise
+        except Exception:  # our bug (or a controller's): end this episode cleanly, keep the server
+            log.exception("instance %s: tick %s failed", self.id, self.world.tick)
+            self.close("internal_error")
+
+    async def _episode(self) -> None:
         await self._started.wait()
         if self.phase != Phase.RUNNING:
             return
         loop = asyncio.get_running_loop()
-        period = 1.0 / self.config.tick_hz
-        start = loop.time() + self._phase * period  # staggered: instances don't all tick at once
-        k = 0
-        self._broadcast_state([])
-        self._plan_controllers(loop)
+        self._schedule.begin(loop.time())
+        self._broadcast([])
+        await self._broadcaster.flush()
+        self.seat_table.plan_controllers(loop)
         while self.phase == Phase.RUNNING:
-            k += 1
-            due = start + k * period
-            delay = due - loop.time()
-            if delay > 0:
-                await asyncio.sleep(delay)
+            late = await self._schedule.wait_next(loop)
             if self.phase != Phase.RUNNING:
                 break
             t0 = loop.time()
-            late = t0 - due
-            self.stats.max_late_s = max(self.stats.max_late_s, late)
-            if late > period / 4:
-                self.stats.late += 1
-            if late > period:  # skip ahead rather than burst
-                missed = int(late // period)
-                self.stats.skipped += missed
-                k += missed
-            try:
-                self._tick(loop, late)
-            except Exception:  # our bug (or a controller's): end this episode cleanly, keep the server
-                log.exception("instance %s: tick %s failed", self.id, self.world.tick)
-                self.close("internal_error")
-                break
-            if self._naive_out:
-                await self._naive_send()
+            self._tick(loop, late)
+            await self._broadcaster.flush()
             self.stats.ticks += 1
             self.stats.busy_s += loop.time() - t0
         if self.phase == Phase.ENDED:
             await self._questionnaire_phase()
 
-    def _collect_actions(self, now: float) -> dict[str, str]:
-        actions: dict[str, str] = {}
-        for seat in self.seats.values():
-            if seat.held_until is not None and now > seat.held_until:
-                self._release(seat)
-                self._seat_changed(seat, "expired")
-            if seat.member is not None:
-                actions[seat.agent_id] = seat.action
-                seat.action = "stay"
-            elif seat.controller is not None:
-                ctl = seat.controller
-                if _is_split(ctl):
-                    job = seat.job
-                    if job is not None and job.done():
-                        seat.job = None
-                        try:
-                            actions[seat.agent_id] = _action_name(ctl.ground(self.world, job.result()))
-                        except Exception as exc:  # a controller bug must not stop the world
-                            self._notices.append(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
-                            actions[seat.agent_id] = "stay"
-                    else:
-                        if job is not None:
-                            self.stats.npc_waits += 1
-                        actions[seat.agent_id] = "stay"
-                else:
-                    try:
-                        actions[seat.agent_id] = _action_name(ctl.act(self.world))
-                    except Exception as exc:
-                        self._notices.append(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
-                        actions[seat.agent_id] = "stay"
-            else:
-                actions[seat.agent_id] = "stay"
-        return actions
-
-    def _plan_controllers(self, loop: asyncio.AbstractEventLoop) -> None:
-        for seat in self.seats.values():
-            ctl = seat.controller
-            if seat.member is None and ctl is not None and _is_split(ctl) and seat.job is None:
-                obs = ctl.observe(self.world)
-                seat.job = loop.run_in_executor(None, ctl.decide, obs)
+    def _apply_chat(self) -> list[dict[str, Any]]:
+        """Hand the queued chat to the world; the log lines (seat, kind, text; not display names)."""
+        chat, self._chat = self._chat, []
+        lines = []
+        for seat, kind, text in chat:
+            try:
+                (self.world.say if kind == "say" else self.world.emote)(seat.agent_id, text)
+            except ValueError as exc:  # the world refusing a line is not fatal
+                self._notices.append(f"{seat.agent_id}: {exc}"[:200])
+            lines.append({"from": seat.agent_id, "name": seat.name, "kind": kind, "text": text})
+        return lines
 
     def _tick(self, loop: asyncio.AbstractEventLoop, late_s: float = 0.0) -> None:
         world = self.world
-        actions = self._collect_actions(time.monotonic())
-        chat = self._chat
-        self._chat = []
-        chat_log = []
-        for seat, kind, text in chat:
-            if seat.agent_id:
-                try:
-                    (world.say if kind == "say" else world.emote)(seat.agent_id, text)
-                except Exception as exc:  # the world refusing a line is not fatal
-                    self._notices.append(f"{seat.agent_id}: {exc}"[:200])
-            chat_log.append({"from": seat.agent_id or None, "name": seat.name, "kind": kind, "text": text})
+        self.seat_table.expire_held(time.monotonic(), running=True)
+        actions = self.seat_table.collect_actions(self.stats)
+        chat = self._apply_chat()
         try:
             events = [e.to_dict() if hasattr(e, "to_dict") else _json_safe(e) for e in world.step(actions)]
         except ValueError as exc:  # a WorldError: should not happen (actions are validated)
             self._notices.append(f"world refused the actions: {exc}"[:200])
             events = []
         tick = int(world.tick)
-        for c in chat_log:
-            frame = protocol.encode(protocol.Chat(c["from"], c.pop("name"), c["kind"], c["text"], tick))  # type: ignore[arg-type]
-            self._send_all(frame)  # the log keeps the seat, not the display name a person typed
-        snap = self._broadcast_state(events)
-        if self.log is not None:
-            self.log.write(
-                {
-                    "kind": "tick",
-                    "tick": tick,
-                    "time": round(snap["time"], 4),
-                    "late_ms": round(max(0.0, late_s) * 1000, 2),
-                    "actions": actions,
-                    "positions": {e["id"]: e["pos"] for e in snap["entities"]},
-                    "objects": snap["objects"],
-                    "events": events,
-                    "chat": chat_log,
-                    "hash": trajectory_hash(world),
-                    "beliefs": {
-                        s.agent_id: _json_safe(s.controller.belief())
-                        for s in self.seats.values()
-                        if s.role == "npc" and s.controller is not None and hasattr(s.controller, "belief")
-                    }
-                    or None,
-                }
+        for c in chat:
+            self._send_all(protocol.encode(protocol.Chat(c["from"], c.pop("name"), c["kind"], c["text"], tick)))
+        snap = self._broadcast(events)
+        self._write(
+            TickRecord(
+                tick=tick,
+                time=round(snap["time"], 4),
+                late_ms=round(max(0.0, late_s) * 1000, 2),
+                actions=actions,
+                positions={e["id"]: e["pos"] for e in snap["entities"]},
+                objects=snap["objects"],
+                events=events,
+                chat=chat,
+                hash=trajectory_hash(world),
+                beliefs=self.seat_table.beliefs(),
             )
+        )
+        if self.phase != Phase.RUNNING:  # the log failed: the episode is closed
+            return
         if world.done or tick >= self.config.max_ticks:
             self._end()
         else:
-            self._plan_controllers(loop)
+            self.seat_table.plan_controllers(loop)
 
-    async def _naive_send(self) -> None:
-        out, self._naive_out = self._naive_out, []
-        for member, text in out:
-            await member.send_direct(text)
-
-    def _broadcast_state(self, events: list[Any]) -> dict[str, Any]:
-        snap = self._named_snapshot()
-        notices, self._notices = self._notices, []
-        now = snap["time"] = time.time()
-        if self.config.broadcast == "naive":
-            self._naive_out = self._naive_frames(snap, events, notices, now)
-            return snap
-        shared = protocol.state_shared_part(
-            int(snap.get("tick", self.world.tick)),
-            snap.get("entities", []),
-            snap.get("objects", []),
-            events,
-            snap.get("timers"),
-            now,
-        )
-        common = protocol.encode_state_common(shared, notices)
-        for seat in self.seats.values():
-            if seat.member is not None:
-                quest = self.world.quest(seat.agent_id)
-                if quest == seat.quest_sent:
-                    quest = None  # unchanged since the last state this client was sent
-                else:
-                    seat.quest_sent = quest
-                seat.member.push_state(protocol.encode_state_for(common, seat.agent_id, quest))
-        if self.observers:
-            frame = protocol.encode_state_for(common, None, None)
-            kind = type(self.observers[0])
-            many = getattr(kind, "push_state_many", None)
-            if many is not None and all(type(m) is kind for m in self.observers):
-                many(self.observers, frame)  # the server's clients: one broadcast, encoded once
-            else:
-                for m in self.observers:
-                    m.push_state(frame)
+    def _broadcast(self, events: list[Any]) -> dict[str, Any]:
+        snap = named_snapshot(self.world, self.seat_table)
+        notices, self._notices[:] = list(self._notices), []
+        snap["time"] = time.time()
+        self._broadcaster.send_state(snap, public_events(events), notices)
         return snap
-
-    def _naive_frames(self, snap: dict[str, Any], events: list[Any], notices: list[str], now: float) -> list[Any]:
-        members = [(s.member, s.agent_id) for s in self.seats.values() if s.member is not None]
-        members += [(m, None) for m in self.observers]
-        out = []
-        for member, you in members:
-            msg = protocol.State(
-                int(snap.get("tick", 0)),
-                you,
-                tuple(snap.get("entities", [])),
-                tuple(snap.get("objects", [])),
-                tuple(events),
-                tuple(notices),
-                _json_safe(self.world.quest(you)) if you else None,
-                (),
-                now,
-            )
-            out.append((member, protocol.encode(msg)))
-        return out
 
     def _members(self) -> list[Member]:
         """Every connection of the instance: the seated ones, then the observers."""
-        return [s.member for s in self.seats.values() if s.member is not None] + self.observers
+        return self.seat_table.members() + self.observers
 
     def _send_all(self, frame: str) -> None:
         for m in self._members():
@@ -617,59 +443,72 @@ class Instance:
         self._go("end")
         self._ended_at = time.monotonic()
         self._take_outcome()
-        for seat in self.seats.values():
+        for seat in self.seat_table:
             if seat.member is not None:
-                questions = self.config.questionnaire if seat.kind != SeatKind.REMOTE else ()
+                questions = self.config.questionnaire if self.questionnaire.asked(seat) else ()
                 seat.member.push(protocol.encode(protocol.EpisodeEnd(self.outcome, self.metrics, tuple(questions))))
         for m in self.observers:
             m.push(protocol.encode(protocol.EpisodeEnd(self.outcome, self.metrics, ())))
-        if self._all_answered():
-            self.close(self._answered_reason())
+        if self.questionnaire.all_answered():
+            self.close(self.questionnaire.reason())
 
     async def _questionnaire_phase(self) -> None:
-        deadline = self._ended_at + self.config.questionnaire_timeout_s
+        deadline = self._ended_at + self.questionnaire.timeout_s
         while self.phase == Phase.ENDED:
             now = time.monotonic()
             if now > deadline:
                 self.close("questionnaire_timeout")
                 break
-            for seat in self.seats.values():
-                if seat.held_until is not None and now > seat.held_until:  # gone for good
-                    seat.held_until = None
-                    seat.token = None
-                    self._seat_changed(seat, "expired")
-            if self._all_answered():
-                self.close(self._answered_reason())
+            self.seat_table.expire_held(now, running=False)  # gone for good
+            if self.questionnaire.all_answered():
+                self.close(self.questionnaire.reason())
                 break
             await asyncio.sleep(0.2)
 
-    def close(self, reason: str) -> None:
+    def close(self, reason: str, *, detail: str | None = None) -> None:
         """Write the footer (with why the episode ended) and close every connection.
 
+        Never raises for a log that cannot be written: the footer is then missing and
+        the server was told through ``on_log_failure``.
+
         Args:
-            reason: ``answered``, ``questionnaire_timeout``, ``shutdown`` ...
+            reason: ``answered``, ``questionnaire_timeout``, ``shutdown``, ``internal_error``,
+                ``log_failed`` ...
+            detail: the close reason sent to clients (default from ``reason``).
         """
         if self.phase == Phase.CLOSED:
             return
         self.closed_at = time.monotonic()
+        self.reason = reason
         was_running = self.phase == Phase.RUNNING
         self._go("close" if self.phase == Phase.ENDED else "stop")
-        if self.log is not None:
+        if self.log is not None and not self.log.closed:
             if was_running:
                 self._take_outcome()
-            self.log.footer(
-                outcome=self.outcome,
-                metrics=self.metrics,
-                ticks=int(self.world.tick),
-                reason=reason,
-                finished=not was_running,
-                timing=dataclasses.asdict(self.stats),
-            )
-        code, why = (1001, "server shutting down") if reason == "shutdown" else (1000, "episode over")
+            try:
+                self.log.write_footer(
+                    FooterRecord(
+                        outcome=self.outcome,
+                        metrics=self.metrics,
+                        ticks=int(self.world.tick),
+                        reason=reason,
+                        finished=not was_running,
+                        timing=dataclasses.asdict(self.stats),
+                    )
+                )
+                log.info("instance %s: log %s closed, chain head %s", self.id, self.log.path, self.log.chain)
+            except LogWriteError as exc:
+                log.error("instance %s: %s (no footer)", self.id, exc)
+                if self._on_log_failure is not None:
+                    self._on_log_failure(exc)
+        if reason == "shutdown":
+            code, why = 1001, "server shutting down"
+        elif reason in ("internal_error", "log_failed"):
+            code, why = 1011, (detail or "internal error: this episode had to stop")[:120]
+        else:
+            code, why = 1000, "episode over"
         for m in self._members():
             m.close_soon(code, why)
-        for seat in self.seats.values():
-            if seat.job is not None:
-                seat.job.cancel()
+        self.seat_table.cancel_jobs()
         self._started.set()
         self._finished.set()

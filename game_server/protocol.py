@@ -9,6 +9,10 @@ Rules of this module (the sans-I/O core of the server and the client):
   :class:`ProtocolError` with a ``code`` (``bad_json``, ``not_object``,
   ``unknown_type``, ``invalid``) and the ``field`` at fault, which the server
   sends back as an ``error`` message.
+- Every text field a client sends (``name``, ``text``, ``item``) must be valid,
+  printable Unicode (:func:`text_problem`): no lone surrogates (they cannot be
+  encoded as UTF-8, so they would fail in every other client's frame and in the
+  log), no C0 or C1 control characters, no bidirectional overrides or isolates.
 - Messages are frozen, slotted dataclasses. :func:`parse_client` /
   :func:`parse_server` turn text into them; :func:`encode` turns them into text.
 - No sockets, no clocks, no asyncio here.
@@ -54,6 +58,7 @@ __all__ = [
     "parse_client",
     "parse_server",
     "state_shared_part",
+    "text_problem",
     "validate",
 ]
 
@@ -98,6 +103,8 @@ class Hello:
     token: str | None = None
     role: Role = "player"
     instance: str | None = None
+    #: the server's NPC secret (needed for role ``npc`` without a token)
+    secret: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -294,6 +301,49 @@ def validate(obj: Any, *, direction: Literal["client", "server", "any"] = "any")
     return obj
 
 
+#: Bidirectional formatting characters (embeddings, overrides, isolates): they reorder what
+#: others see, so a name or a line can pass for someone else's.
+_BIDI: Final = frozenset("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069\u200e\u200f\u061c")
+
+#: The text fields of each client message type.
+_TEXT_FIELDS: Final[dict[str, tuple[str, ...]]] = {
+    "hello": ("name",),
+    "say": ("text",),
+    "emote": ("text",),
+    "answer": ("item",),
+}
+
+
+def text_problem(text: str) -> str | None:
+    """Why ``text`` may not be sent to others, or ``None`` if it may.
+
+    Args:
+        text: a decoded string.
+
+    Returns:
+        A phrase naming the first bad character and its position (``a lone surrogate
+        U+D800 at character 3``), or ``None``.
+    """
+    for i, ch in enumerate(text, start=1):
+        code = ord(ch)
+        if 0xD800 <= code <= 0xDFFF:
+            return f"a lone surrogate U+{code:04X} at character {i}"
+        if code < 0x20 or 0x7F <= code <= 0x9F:
+            return f"a control character U+{code:04X} at character {i}"
+        if ch in _BIDI:
+            return f"a bidirectional control U+{code:04X} at character {i}"
+        if (code & 0xFFFF) >= 0xFFFE or 0xFDD0 <= code <= 0xFDEF:
+            return f"a noncharacter U+{code:04X} at character {i}"
+    return None
+
+
+def _check_text(obj: JsonDict) -> None:
+    for name in _TEXT_FIELDS.get(obj["type"], ()):
+        value = obj.get(name)
+        if isinstance(value, str) and (why := text_problem(value)) is not None:
+            raise ProtocolError("invalid", f"field {name!r}: {why}; send printable Unicode text", name)
+
+
 def _decode(text: str | bytes) -> Any:
     if isinstance(text, bytes):
         raise ProtocolError("bad_json", "binary frames are not accepted; send JSON text frames", None)
@@ -313,13 +363,15 @@ def parse_client(text: str | bytes) -> ClientMessage:
         The message record.
 
     Raises:
-        ProtocolError: ``bad_json`` if ``text`` is binary or not JSON; otherwise as
-            :func:`validate` with ``direction="client"``.
+        ProtocolError: ``bad_json`` if ``text`` is binary or not JSON; ``invalid`` for a
+            text field that is not printable Unicode (:func:`text_problem`); otherwise
+            as :func:`validate` with ``direction="client"``.
     """
     obj = validate(_decode(text), direction="client")
+    _check_text(obj)
     kind = obj["type"]
     if kind == "hello":
-        return Hello(obj["name"], obj.get("token"), obj.get("role", "player"), obj.get("instance"))
+        return Hello(obj["name"], obj.get("token"), obj.get("role", "player"), obj.get("instance"), obj.get("secret"))
     if kind == "act":
         return Act(obj["action"])
     if kind == "say":

@@ -112,9 +112,10 @@ class InstanceConfig:
         questionnaire_timeout_s: how long answers are awaited before the footer.
         conditions: extra study conditions for the log header (NPC kind, ...).
         fsync_every: ``os.fsync`` the log every N lines (0: never).
-        broadcast: ``shared`` (encode the shared part once a tick, queue per client,
-            newest state replaces unsent) or ``naive`` (encode each client's whole state
-            and await each send in turn inside the tick; only for the load benchmark).
+        broadcaster: builds each instance's state fan-out,
+            ``factory(seats, observers, world)`` (``None``: the server's
+            :class:`~game_server.broadcast.SharedBroadcast`; the load benchmark plugs in
+            its naive one from ``bench/naive_broadcast.py``).
         study: a study's consent and instructions for the welcome (``game_server.study``).
         start_on_action: the episode starts only once every person seated has sent an
             action (a study's client sends ``stay`` when the participant agrees to the
@@ -132,7 +133,7 @@ class InstanceConfig:
     questionnaire_timeout_s: float = 300.0
     conditions: Mapping[str, Any] = field(default_factory=dict)
     fsync_every: int = 0
-    broadcast: str = "shared"
+    broadcaster: Callable[[Any, Any, Any], Any] | None = None
     study: Mapping[str, str] | None = None
     start_on_action: bool = False
 

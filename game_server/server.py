@@ -17,8 +17,15 @@ Rules of this module:
   ``max_size``); a client over its token bucket gets one ``rate_limited`` error and
   is closed with 1008 if it keeps flooding. Nothing a client sends can raise out of
   its handler.
-- ``GET /healthz`` answers 200. On SIGINT/SIGTERM the server finishes the tick,
-  writes every footer and closes every connection with 1001.
+- Limits against hostile clients (each a :class:`ServerConfig` field, listed with
+  its default in ``docs/protocol.md``, "Security model"): hellos per address per
+  second, waiting or running instances per address, pings per connection (a flood
+  is closed with 1008), and the NPC seat only with the NPC secret (or
+  ``allow_npc_takeover``).
+- ``GET /healthz`` answers 200 while the server runs (``degraded: ...`` in the body
+  when session logs cannot be written); ``GET /metrics`` shows it too. On
+  SIGINT/SIGTERM the server finishes the tick, writes every footer and closes every
+  connection with 1001.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import contextlib
 import enum
 import gc
 import logging
+import secrets
 import signal
 import time
 from collections import deque
@@ -37,10 +45,11 @@ from http import HTTPStatus
 from typing import Any, Final
 
 from websockets.asyncio.server import Server, ServerConnection, broadcast, serve
+from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
-from websockets.frames import Frame, Opcode
+from websockets.frames import CloseCode, Frame, Opcode
 from websockets.http11 import Request, Response
-from websockets.protocol import State
+from websockets.protocol import Event, State
 
 from game_server import protocol
 from game_server.instance import ControllerFactory, Instance, InstanceConfig, JoinError, Phase, Seat
@@ -50,6 +59,7 @@ from game_server.seats import add_stats
 __all__ = [
     "ConnState",
     "GameServer",
+    "ListenError",
     "ServerConfig",
     "TRANSITIONS",
     "TokenBucket",
@@ -129,7 +139,7 @@ class TokenBucket:
 
 @dataclass(frozen=True, slots=True)
 class ServerConfig:
-    """Network settings.
+    """Network settings and the limits on what one client may do.
 
     Attributes:
         host: interface to listen on.
@@ -139,6 +149,15 @@ class ServerConfig:
         flood_limit: refused messages after which a flooding client is closed with 1008.
         queue_limit: frames that may wait for a client before it is closed as too slow.
         hello_timeout_s: a connection that sends no hello in this time is closed with 1008.
+        hello_rate: hellos a second one address may send on average (0: no limit).
+        hello_burst: hellos one address may send at once.
+        max_instances_per_address: instances one address may have opened and still
+            waiting or running (0: no limit).
+        ping_rate: websocket pings a second a connection may send on average (0: no limit).
+        ping_burst: pings a connection may send at once; past the bucket it is closed with 1008.
+        npc_secret: the secret a ``hello`` with role ``npc`` must carry (``None``: none
+            is accepted unless ``allow_npc_takeover``).
+        allow_npc_takeover: anyone may take the NPC's seat (a lab without strangers).
     """
 
     host: str = "127.0.0.1"
@@ -148,6 +167,41 @@ class ServerConfig:
     flood_limit: int = 40
     queue_limit: int = 256
     hello_timeout_s: float = 10.0
+    hello_rate: float = 2.0
+    hello_burst: float = 20.0
+    max_instances_per_address: int = 16
+    ping_rate: float = 1.0
+    ping_burst: float = 10.0
+    npc_secret: str | None = None
+    allow_npc_takeover: bool = False
+
+
+class ListenError(OSError):
+    """The server cannot listen on its host and port (the port is taken, no permission)."""
+
+
+class _Connection(ServerConnection):
+    """websockets' server connection with a token bucket on incoming pings.
+
+    websockets answers every ping with a pong by itself; a client over
+    :attr:`ServerConfig.ping_burst` pings (refilled at ``ping_rate``) is failed with
+    1008 ``too many pings`` and sends nothing more that is answered.
+    """
+
+    ping_rate: float = 0.0
+    ping_burst: float = 0.0
+
+    def process_event(self, event: Event) -> None:
+        if isinstance(event, Frame) and event.opcode is Opcode.PING and self.ping_rate > 0:
+            bucket = getattr(self, "_pings", None)
+            if bucket is None:
+                bucket = self._pings = TokenBucket(self.ping_rate, self.ping_burst)
+            if not bucket.take(time.monotonic()):
+                with contextlib.suppress(Exception):
+                    self.protocol.fail(CloseCode.POLICY_VIOLATION, "too many pings")
+                    self.send_data()
+                return
+        super().process_event(event)
 
 
 #: What ``GET /metrics`` reports: (name, Prometheus type, help text).
@@ -162,6 +216,9 @@ METRICS: Final = (
     ("tick_max_late_seconds", "gauge", "The latest start of any tick, after it was due."),
     ("npc_waits_total", "counter", "Ticks at which an NPC's decision was not ready (its avatar stayed)."),
     ("states_dropped_total", "counter", "States not sent to a slow client (a newer one replaced them)."),
+    ("logs_degraded", "gauge", "1 while session logs cannot be written (no new episodes start), else 0."),
+    ("log_write_failures_total", "counter", "Session log writes that failed (disk full, device gone)."),
+    ("hellos_refused_total", "counter", "Hellos refused by a limit (rate per address, instances per address)."),
 )
 
 
@@ -284,11 +341,6 @@ class Client:
         self._linger_until = None
         self._wake.set()
 
-    async def send_direct(self, text: str) -> None:
-        """Send now, bypassing the queue (the naive broadcast of the load benchmark)."""
-        with contextlib.suppress(ConnectionClosed):
-            await self.ws.send(text)
-
     def error(self, code: str, message: str, field: str | None = None) -> None:
         """Send an ``error`` message."""
         self.push(protocol.encode(protocol.Error(code, message, field)))
@@ -346,15 +398,25 @@ class GameServer:
         self._stopping = False
         self._dropped_by_gone = 0  # states skipped for clients that have since disconnected
         self._connections_total = 0
+        self.lobby.max_instances_per_address = self.config.max_instances_per_address
+        self._hello_buckets: dict[str, TokenBucket] = {}
+        self._hellos_refused = 0
 
     def _http(self, connection: ServerConnection, request: Request) -> Response | None:
         """Answer the plain HTTP paths (/healthz, /metrics); anything else goes on to the websocket handshake."""
         if request.path == "/healthz":
-            return connection.respond(HTTPStatus.OK, "ok\n")
+            degraded = self.lobby.degraded
+            return connection.respond(HTTPStatus.OK, f"degraded: {degraded}\n" if degraded else "ok\n")
         if request.path == "/metrics":
-            response = connection.respond(HTTPStatus.OK, self.metrics_text())
-            response.headers["Content-Type"] = "text/plain; version=0.0.4; charset=utf-8"
-            return response
+            body = self.metrics_text().encode()
+            headers = Headers(
+                [
+                    ("Content-Type", "text/plain; version=0.0.4; charset=utf-8"),
+                    ("Content-Length", str(len(body))),
+                    ("Connection", "close"),
+                ]
+            )
+            return Response(HTTPStatus.OK.value, HTTPStatus.OK.phrase, headers, body)
         return None
 
     def metrics(self) -> dict[str, Any]:
@@ -376,6 +438,9 @@ class GameServer:
             "tick_max_late_seconds": stats.max_late_s,
             "npc_waits_total": stats.npc_waits,
             "states_dropped_total": self._dropped_by_gone + sum(c.dropped_states for c in self.clients),
+            "logs_degraded": 1 if self.lobby.degraded else 0,
+            "log_write_failures_total": self.lobby.log_failures,
+            "hellos_refused_total": self._hellos_refused,
         }
 
     def metrics_text(self) -> str:
@@ -391,19 +456,30 @@ class GameServer:
         return "\n".join(lines) + "\n"
 
     async def start(self) -> None:
-        """Start listening (``self.port`` is the bound port afterwards)."""
-        self.server = await serve(
-            self._handle,
-            self.config.host,
-            self.config.port,
-            max_size=protocol.MAX_FRAME_BYTES,
-            max_queue=16,
-            process_request=self._http,
-            compression=None,
-            ping_interval=20,
-            ping_timeout=20,
-            close_timeout=2,
+        """Start listening (``self.port`` is the bound port afterwards).
+
+        Raises:
+            ListenError: if the host and port cannot be bound.
+        """
+        connection = type(
+            "Connection", (_Connection,), {"ping_rate": self.config.ping_rate, "ping_burst": self.config.ping_burst}
         )
+        try:
+            self.server = await serve(
+                self._handle,
+                self.config.host,
+                self.config.port,
+                max_size=protocol.MAX_FRAME_BYTES,
+                max_queue=16,
+                process_request=self._http,
+                compression=None,
+                ping_interval=20,
+                ping_timeout=20,
+                close_timeout=2,
+                create_connection=connection,
+            )
+        except OSError as exc:
+            raise ListenError(exc.errno, f"cannot listen on {self.config.host}:{self.config.port}: {exc}") from None
         sock = next(iter(self.server.sockets))
         self.port = sock.getsockname()[1]
 
@@ -458,7 +534,10 @@ class GameServer:
             client.close_soon(1011, "internal error")
         finally:
             hello_timer.cancel()
-            self._gone(client, for_good=client.state == ConnState.CLOSED)
+            try:
+                self._gone(client, for_good=client.state == ConnState.CLOSED)
+            except Exception:  # our bug: still close and forget this client
+                log.exception("leaving failed for %s", client.name)
             if client._close is None:
                 client.close_soon(1000, "bye", linger_s=0.0)
             client.end_linger()
@@ -466,6 +545,34 @@ class GameServer:
                 await asyncio.wait_for(client.writer, 2.0)
             self.clients.discard(client)
             self._dropped_by_gone += client.dropped_states
+
+    def _check_hello(self, hello: protocol.Hello, address: str | None) -> None:
+        """Refuse a hello over the per-address rate, or for the NPC seat without its secret.
+
+        Raises:
+            JoinError: ``rate_limited`` over :attr:`ServerConfig.hello_rate`;
+                ``npc_not_allowed`` for role ``npc`` without the right ``secret``.
+        """
+        cfg = self.config
+        if cfg.hello_rate > 0 and address is not None:
+            now = time.monotonic()
+            if len(self._hello_buckets) > 10_000:  # forget addresses whose bucket has refilled
+                full = cfg.hello_burst / cfg.hello_rate
+                self._hello_buckets = {a: b for a, b in self._hello_buckets.items() if now - b.stamp < full}
+            bucket = self._hello_buckets.setdefault(address, TokenBucket(cfg.hello_rate, cfg.hello_burst))
+            if not bucket.take(now):
+                self._hellos_refused += 1
+                raise JoinError(
+                    "rate_limited", f"too many hellos from your address; at most {cfg.hello_rate:g} a second"
+                )
+        if hello.role == "npc" and hello.token is None and not cfg.allow_npc_takeover:
+            secret = cfg.npc_secret
+            if secret is None or hello.secret is None or not secrets.compare_digest(hello.secret, secret):
+                raise JoinError(
+                    "npc_not_allowed",
+                    "field 'secret': the NPC seat needs the server's NPC secret (printed by comity serve)",
+                    "secret",
+                )
 
     def _gone(self, client: Client, *, for_good: bool) -> None:
         if client.instance is not None:
@@ -487,6 +594,8 @@ class GameServer:
         try:
             self._apply(client, msg)
         except JoinError as exc:
+            if exc.code == "too_many_instances":
+                self._hellos_refused += 1
             client.error(exc.code, exc.message, exc.field)
             return
         client.state = nxt
@@ -495,7 +604,9 @@ class GameServer:
         if isinstance(msg, protocol.Hello):
             if self._stopping:
                 raise JoinError("shutting_down", "the server is shutting down")
-            inst, seat, token = self.lobby.place(client, msg)
+            address = _address(client.ws)
+            self._check_hello(msg, address)
+            inst, seat, token = self.lobby.place(client, msg, address)
             client.name, client.instance, client.seat = msg.name, inst, seat
             role = msg.role if seat is None or msg.token is None else ("npc" if seat.role == "npc" else "player")
             client.push(protocol.encode(inst.welcome(seat, token, role)))
@@ -519,6 +630,12 @@ class GameServer:
             inst.submit_chat(seat, "emote", msg.text)
         elif isinstance(msg, protocol.Answer):
             inst.submit_answer(seat, msg.item, msg.value)
+
+
+def _address(ws: ServerConnection) -> str | None:
+    """The peer's IP address (``None`` if unknown)."""
+    peer = ws.remote_address
+    return str(peer[0]) if isinstance(peer, tuple) and peer else None
 
 
 #: Garbage-collector thresholds of a serving process (gen0 allocations, gen1 and gen2 ratios).

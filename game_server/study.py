@@ -448,6 +448,7 @@ def build_study_server(
     max_ticks: int = 100_000,
     fsync_every: int = 0,
     questionnaire_timeout_s: float = 300.0,
+    limits: Mapping[str, Any] | None = None,
 ) -> Any:
     """A :class:`~game_server.server.GameServer` running a study (not started).
 
@@ -463,6 +464,7 @@ def build_study_server(
         max_ticks: hard cap on an episode's ticks.
         fsync_every: fsync session logs every N lines.
         questionnaire_timeout_s: how long answers are awaited.
+        limits: :class:`~game_server.server.ServerConfig` limits (NPC secret, rates).
 
     Returns:
         The server; ``server.lobby.study`` is its :class:`StudyPlan`.
@@ -517,7 +519,10 @@ def build_study_server(
     if log_dir is not None and Path(log_dir).is_dir():
         plan.resume(log_dir)
     server = GameServer(
-        base, lambda s: World(first.world, s), by_condition[study.conditions[0].id], ServerConfig(host=host, port=port)
+        base,
+        lambda s: World(first.world, s),
+        by_condition[study.conditions[0].id],
+        ServerConfig(host=host, port=port, **dict(limits or {})),
     )
     server.lobby.study = plan
     return server

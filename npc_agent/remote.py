@@ -103,12 +103,22 @@ class RemoteNPC:
         name: the display name in ``hello``.
         seed: seed of the shadow world's observation noise and the controller's generator.
         timeout: seconds to wait for the welcome.
+        secret: the server's NPC secret (printed by ``comity serve``), sent in ``hello``.
     """
 
     def __init__(
-        self, url: str, scenario: Any, controller: Any, *, name: str = "NPC", seed: int = 0, timeout: float = 10.0
+        self,
+        url: str,
+        scenario: Any,
+        controller: Any,
+        *,
+        name: str = "NPC",
+        seed: int = 0,
+        timeout: float = 10.0,
+        secret: str | None = None,
     ) -> None:
         self.url = url
+        self.secret = secret
         self.scenario = scenario
         self.controller = controller
         self.name = name
@@ -141,7 +151,7 @@ class RemoteNPC:
 
         rng = np.random.default_rng([self.seed, 7])
         async with connect(self.url, open_timeout=self.timeout, compression=None) as ws:
-            await ws.send(protocol.encode(protocol.Hello(self.name, None, "npc", None)))
+            await ws.send(protocol.encode(protocol.Hello(self.name, None, "npc", None, self.secret)))
             shadow: ShadowWorld | None = None
             try:
                 async for frame in ws:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from comity.commands._scenario_args import command_error
@@ -38,6 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solver", default="perseus", metavar="NAME", help="solver (default perseus)")
     parser.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="solver seconds (default 30)")
     parser.add_argument("--json", action="store_true", help="print the outcome and decisions as JSON")
+    parser.add_argument(
+        "--secret",
+        default=None,
+        metavar="SECRET",
+        help="the server's NPC secret, printed by comity serve (default: $COMITY_NPC_SECRET)",
+    )
 
 
 def _error(msg: str) -> int:
@@ -68,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     npc_seat = next((s for s, seat in sc.world.seats.items() if seat.role == "npc"), None)
     if npc_seat is None:
         return _error(f"scenario {sc.name!r} has no NPC seat")
-    client = RemoteNPC(args.url, sc, make(npc_seat), name=args.name, seed=args.seed)
+    secret = args.secret or os.environ.get("COMITY_NPC_SECRET") or None
+    client = RemoteNPC(args.url, sc, make(npc_seat), name=args.name, seed=args.seed, secret=secret)
     print(f"comity npc: connecting to {args.url} as the {args.policy} NPC", file=sys.stderr)
     try:
         end = client.run_sync()

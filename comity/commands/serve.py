@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["HELP", "add_arguments", "build_server", "controller_factories", "parse_seats", "run"]
+__all__ = ["HELP", "add_arguments", "build_server", "controller_factories", "parse_seats", "run", "server_limits"]
 
 HELP = "run the game server"
 DESCRIPTION = (
@@ -58,10 +58,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="instruments asked at the end: custom, godspeed, nasa_tlx or YAML paths (default custom)",
     )
     parser.add_argument(
-        "--broadcast",
-        choices=("shared", "naive"),
-        default="shared",
-        help="state fan-out: shared (default) or naive (per-client encode, awaited sends; for bench/load.py)",
+        "--npc-secret",
+        default=None,
+        metavar="SECRET",
+        help="the secret a remote NPC (comity npc --secret) must send to take the NPC seat "
+        "(default: $COMITY_NPC_SECRET, else a new random one, printed at start)",
+    )
+    parser.add_argument(
+        "--allow-npc-takeover",
+        action="store_true",
+        help="let any client take the NPC seat without the secret (only where no stranger can connect)",
+    )
+    parser.add_argument(
+        "--max-instances-per-address",
+        type=int,
+        default=16,
+        metavar="N",
+        help="episodes one address may have waiting or running at once (0: no limit; default 16)",
+    )
+    parser.add_argument(
+        "--hello-rate",
+        type=float,
+        default=2.0,
+        metavar="R",
+        help="hellos a second one address may send on average, 20 at once (0: no limit; default 2)",
     )
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="scenario parameter")
     parser.add_argument(
@@ -202,11 +222,18 @@ def build_server(
     fsync_every: int = 0,
     overrides: dict[str, str] | None = None,
     questionnaire_timeout_s: float = 300.0,
-    broadcast: str = "shared",
     questionnaire: str = "custom",
     start_on_action: bool = False,
+    broadcaster: Any = None,
+    limits: dict[str, Any] | None = None,
 ) -> Any:
     """Load the scenario and build a :class:`~game_server.server.GameServer` (not started).
+
+    Args:
+        broadcaster: a state fan-out factory instead of the server's own (the load
+            benchmark's naive one).
+        limits: :class:`~game_server.server.ServerConfig` fields (``npc_secret``,
+            ``allow_npc_takeover``, ``max_instances_per_address``, ``hello_rate`` ...).
 
     Raises:
         ScenarioError: if the scenario cannot be loaded.
@@ -243,7 +270,7 @@ def build_server(
         },
         fsync_every=fsync_every,
         questionnaire_timeout_s=questionnaire_timeout_s,
-        broadcast=broadcast,
+        broadcaster=broadcaster,
         questionnaire=questionnaire_items(_instruments(questionnaire)),
         start_on_action=start_on_action,
     )
@@ -252,14 +279,47 @@ def build_server(
         config,
         lambda s: World(world_spec, s),
         controller_factories(npc, scenario=sc),
-        ServerConfig(host=host, port=port),
+        ServerConfig(host=host, port=port, **(limits or {})),
         seed=seed,
     )
 
 
+def server_limits(args: argparse.Namespace) -> dict[str, Any]:
+    """The :class:`~game_server.server.ServerConfig` limits from ``comity serve``'s options.
+
+    The NPC secret is ``--npc-secret``, else ``$COMITY_NPC_SECRET``, else a new random one.
+
+    Raises:
+        ValueError: if the secret is not 16 to 128 of ``A-Za-z0-9_-`` or a limit is negative.
+    """
+    import os
+    import re
+    import secrets
+
+    secret = args.npc_secret or os.environ.get("COMITY_NPC_SECRET") or secrets.token_urlsafe(18)
+    if not re.fullmatch(r"[A-Za-z0-9_-]{16,128}", secret):
+        raise ValueError("--npc-secret: use 16 to 128 characters from A-Z, a-z, 0-9, '_' and '-'")
+    if args.max_instances_per_address < 0:
+        raise ValueError(f"--max-instances-per-address: {args.max_instances_per_address} is negative")
+    if args.hello_rate < 0:
+        raise ValueError(f"--hello-rate: {args.hello_rate:g} is negative")
+    return {
+        "npc_secret": secret,
+        "allow_npc_takeover": bool(args.allow_npc_takeover),
+        "max_instances_per_address": args.max_instances_per_address,
+        "hello_rate": args.hello_rate,
+    }
+
+
+def _npc_line(srv: Any) -> str:
+    """The console line that gives the operator the NPC secret."""
+    if srv.config.allow_npc_takeover:
+        return "comity serve: any client may take the NPC seat (--allow-npc-takeover)"
+    return f"comity serve: NPC secret {srv.config.npc_secret} (comity npc URL --secret SECRET)"
+
+
 def _run_study(args: argparse.Namespace) -> int:
     """``comity serve --study STUDY.yaml`` (the study logic lives in :mod:`game_server.study`)."""
-    from game_server.server import run_server
     from game_server.study import StudyError, build_study_server
     from planner.errors import PlannerError
     from scenarios.errors import ScenarioError
@@ -275,6 +335,7 @@ def _run_study(args: argparse.Namespace) -> int:
             grace=args.grace,
             max_ticks=args.max_ticks,
             fsync_every=args.fsync_every,
+            limits=server_limits(args),
         )
     except (StudyError, ScenarioError, PlannerError, ValueError) as exc:
         return _error(str(exc))
@@ -283,18 +344,25 @@ def _run_study(args: argparse.Namespace) -> int:
 
     def ready(srv: Any) -> None:
         print(f"{msg} on ws://{args.host}:{srv.port}", file=sys.stderr)
+        print(_npc_line(srv), file=sys.stderr)
+
+    return _serve(server, ready)
+
+
+def _serve(server: Any, ready: Callable[[Any], None]) -> int:
+    """Run the server until SIGINT/SIGTERM; 2 if it cannot listen (only that is reported as such)."""
+    from game_server.server import ListenError, run_server
 
     try:
         asyncio.run(run_server(server, ready=ready))
-    except OSError as exc:
-        return _error(f"cannot listen on {args.host}:{args.port}: {exc}")
+    except ListenError as exc:
+        return _error(str(exc))
     return 0
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``comity serve`` until SIGINT/SIGTERM. Returns 0, or 2 on bad input."""
     from comity.commands._scenario_args import ScenarioArgumentError, parse_overrides
-    from game_server.server import run_server
     from planner.errors import PlannerError
     from scenarios.errors import ScenarioError
 
@@ -318,18 +386,15 @@ def run(args: argparse.Namespace) -> int:
             max_ticks=args.max_ticks,
             fsync_every=args.fsync_every,
             overrides=overrides,
-            broadcast=args.broadcast,
             questionnaire=args.questionnaire,
             start_on_action=args.start_on_action,
+            limits=server_limits(args),
         )
     except (ScenarioError, PlannerError, ValueError) as exc:
         return _error(str(exc))
 
     def ready(srv: Any) -> None:
         print(f"comity serve: listening on ws://{args.host}:{srv.port} (scenario {args.scenario})", file=sys.stderr)
+        print(_npc_line(srv), file=sys.stderr)
 
-    try:
-        asyncio.run(run_server(server, ready=ready))
-    except OSError as exc:
-        return _error(f"cannot listen on {args.host}:{args.port}: {exc}")
-    return 0
+    return _serve(server, ready)

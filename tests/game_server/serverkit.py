@@ -19,6 +19,8 @@ from game_server.server import GameServer, ServerConfig
 #: The one timeout of the asyncio tests, in seconds; scale it on slow machines.
 TIMEOUT = float(os.environ.get("COMITY_TEST_TIMEOUT", "10"))
 SCENARIO = "elevator"
+#: The NPC secret of every test server (a hello with role npc must carry it).
+NPC_SECRET = "test-npc-secret-0123456789"
 
 
 #: The door stays open long enough for the tests; episodes then end at the world's ``max_seconds``.
@@ -93,7 +95,7 @@ async def running_server(
         config,
         make_world,
         factories if factories is not None else scripted_factories(),
-        ServerConfig(port=0, **server_kw),
+        ServerConfig(port=0, **{"npc_secret": NPC_SECRET, **server_kw}),
     )
     await server.start()
     try:

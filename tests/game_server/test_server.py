@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
-from serverkit import TIMEOUT, join, recv_json, recv_until, run, running_server, send, url
+from serverkit import NPC_SECRET, TIMEOUT, join, recv_json, recv_until, run, running_server, send, url
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
@@ -78,7 +78,7 @@ def test_two_people_chat_when_one_takes_the_npc_seat(tmp_path: Path) -> None:
     async def main() -> None:
         async with running_server(tmp_path) as server:
             ann, w1 = await join(server, "ann")
-            bob, w2 = await join(server, "bob", role="npc", instance=w1["instance"])
+            bob, w2 = await join(server, "bob", role="npc", secret=NPC_SECRET, instance=w1["instance"])
             assert w2["type"] == "welcome" and w2["role"] == "npc" and w2["player_id"] != w1["player_id"]
             await send(ann, type="say", text="after you")
             await send(bob, type="emote", text="bows")
@@ -356,7 +356,7 @@ def test_a_remote_npc_connects_as_role_npc_and_the_episode_waits_for_it(tmp_path
             inst = server.lobby.instances[welcome["instance"]]
             await asyncio.sleep(0.1)
             assert inst.phase == Phase.WAITING and inst.stats.ticks == 0
-            bot, seat = await join(server, "npc-process", role="npc")
+            bot, seat = await join(server, "npc-process", role="npc", secret=NPC_SECRET)
             assert seat["player_id"] == "npc_0" and seat["phase"] == "running"
             start = _pos(await recv_until(bot, lambda m: m["type"] == "state"), "npc_0")
             for _ in range(10):
@@ -408,7 +408,7 @@ def test_a_failing_tick_ends_that_episode_with_a_footer_and_the_server_carries_o
             with contextlib_suppress():
                 while True:
                     await recv_json(ws)
-            assert ws.close_code == 1000 and inst.phase == Phase.CLOSED
+            assert ws.close_code == 1011 and "internal error" in ws.close_reason and inst.phase == Phase.CLOSED
             other, again = await join(server, "bob")
             assert again["type"] == "welcome" and again["instance"] != welcome["instance"]
             await other.close()
@@ -457,7 +457,7 @@ def test_with_no_questionnaire_a_client_acting_to_the_end_reads_episode_end_then
     async def main() -> None:
         async with running_server(tmp_path, max_ticks=8, questionnaire=(), seats={"npc_0": "remote"}) as server:
             ann, _ = await join(server, "ann")
-            bot, _ = await join(server, "npc-process", role="npc")
+            bot, _ = await join(server, "npc-process", role="npc", secret=NPC_SECRET)
             for seen, code in await asyncio.gather(play(ann), play(bot)):
                 assert "episode_end" in seen and code == 1000
                 assert all(t != "state" for t in seen[seen.index("episode_end") :])
@@ -480,7 +480,7 @@ def test_a_remote_npc_process_gets_episode_end_when_nobody_answers_a_questionnai
         _, scenario = world_factory()
         async with running_server(tmp_path, max_ticks=8, questionnaire=(), seats={"npc_0": "remote"}) as server:
             ann, _ = await join(server, "ann")
-            npc = RemoteNPC(url(server), scenario, North(), timeout=TIMEOUT)
+            npc = RemoteNPC(url(server), scenario, North(), timeout=TIMEOUT, secret=NPC_SECRET)
             end = await npc.run()
             assert end is not None and end.questionnaire == ()
             await ann.close()

@@ -153,7 +153,7 @@ def test_nothing_a_client_sends_crashes_an_instance_or_the_server(tmp_path: Path
     from comity.commands.play import LocalServer
 
     async def build():
-        cm = running_server(tmp_path, rate=1000, burst=1000)
+        cm = running_server(tmp_path, rate=1000, burst=1000, hello_rate=0, max_instances_per_address=0)
         return cm, await cm.__aenter__()
 
     # The server lives on its own thread and loop, so each example can use asyncio.run.

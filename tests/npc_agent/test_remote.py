@@ -16,6 +16,8 @@ from npc_agent.controller import make_controller
 from npc_agent.remote import RemoteNPC
 
 TIMEOUT = float(os.environ.get("COMITY_TEST_TIMEOUT", "10"))
+#: The operator's NPC secret (``comity serve`` prints its own; ``comity npc --secret`` passes it).
+SECRET = "operator-secret-0123456789"
 
 
 async def serve_and(tmp_path, coro_factory, *, npc="remote"):
@@ -29,6 +31,7 @@ async def serve_and(tmp_path, coro_factory, *, npc="remote"):
         seed=3,
         overrides={"noise": "0.4"},
         questionnaire_timeout_s=1.0,
+        limits={"npc_secret": SECRET},
     )
     await server.start()
     server.lobby.new_instance()  # nobody human: open the instance the NPC joins (it waits for the NPC)
@@ -42,7 +45,7 @@ def test_remote_pogsmdp_npc_plays_a_whole_episode_over_a_websocket(tmp_path, ele
     npc = make_controller("pogsmdp", "npc_0", elevator_plans)
 
     async def play(url):
-        client = RemoteNPC(url, elevator_04, npc, seed=1)
+        client = RemoteNPC(url, elevator_04, npc, seed=1, secret=SECRET)
         end = await client.run()
         return client, end
 
@@ -65,7 +68,7 @@ def test_remote_npc_refuses_a_server_running_another_scenario(tmp_path, npc_cach
     other = load_scenario("queue")
 
     async def play(url):
-        return await RemoteNPC(url, other, make_controller("reactive", "npc_0")).run()
+        return await RemoteNPC(url, other, make_controller("reactive", "npc_0"), secret=SECRET).run()
 
     with pytest.raises(ValueError, match="plays 'elevator'"):
         asyncio.run(serve_and(tmp_path, play))
@@ -76,7 +79,7 @@ def test_comity_npc_process_takes_the_npc_seat(tmp_path, npc_cache):
         env = {**os.environ, "COMITY_CACHE": str(npc_cache.root)}
         proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "comity", "npc", url, "--scenario", "elevator", "--policy", "reactive",
-            "--set", "noise=0.4", "--json",
+            "--set", "noise=0.4", "--json", "--secret", SECRET,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
         )  # fmt: skip
         out, err = await proc.communicate()

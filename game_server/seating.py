@@ -1,0 +1,249 @@
+"""Who sits where in one instance: the seats, their tokens, and the controllers that fill empty ones.
+
+Rules of this module (the one place where an instance's seats are filled):
+
+- Every agent of the world has one :class:`~game_server.seats.Seat`. Its kind comes
+  from the config, else from its role (the NPC's seat is ``npc``, the first person's
+  ``human``, any other ``scripted``).
+- A seat with nobody connected is driven by a controller from the factories
+  (``npc`` for the NPC's role, ``scripted`` for the rest), or stays put.
+- A token is a fresh ``secrets.token_urlsafe`` per seat taken; it is compared in
+  constant time and only ever against this table's seats.
+- Seat changes are reported through ``on_change(seat, what)`` (the instance logs
+  them); a controller that fails is reported through ``notice(text)`` and its avatar
+  stays for that tick.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import secrets
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any
+
+from game_server import protocol
+from game_server.seats import (
+    ControllerFactory,
+    InstanceConfig,
+    Member,
+    Seat,
+    SeatKind,
+    TickStats,
+    _action_name,
+    _is_split,
+)
+
+__all__ = ["SeatTable"]
+
+
+class SeatTable:
+    """The seats of one instance and what drives each.
+
+    Args:
+        world: the instance's World.
+        seed: its seed (passed to controller factories).
+        config: the instance settings (seat kinds, grace period).
+        factories: seat kind -> controller factory (``npc`` and ``scripted``).
+        on_change: called as ``on_change(seat, what)`` when a seat changes hands.
+        notice: called with a one-line notice for every client (a controller failed).
+    """
+
+    def __init__(
+        self,
+        world: Any,
+        seed: int,
+        config: InstanceConfig,
+        factories: Mapping[str, ControllerFactory],
+        on_change: Callable[[Seat, str], None],
+        notice: Callable[[str], None],
+    ) -> None:
+        self.world = world
+        self.seed = seed
+        self.config = config
+        self.factories = factories
+        self._on_change = on_change
+        self._notice = notice
+        self.seats: dict[str, Seat] = {}
+        for agent in world.agent_ids:
+            role = str(world.roles[agent])
+            kind = config.seats.get(agent) or self._default_kind(role)
+            seat = Seat(agent, role, SeatKind(kind))
+            self.seats[agent] = seat
+            self._give_controller(seat)
+
+    def __iter__(self) -> Iterator[Seat]:
+        return iter(self.seats.values())
+
+    def get(self, agent_id: str | None) -> Seat | None:
+        """The seat of ``agent_id``, or ``None``."""
+        return self.seats.get(agent_id) if agent_id is not None else None
+
+    # ------------------------------------------------------------ filling seats
+
+    def _default_kind(self, role: str) -> SeatKind:
+        if role == "npc":
+            return SeatKind.NPC
+        if role == "person" and not any(s.kind == SeatKind.HUMAN for s in self.seats.values()):
+            return SeatKind.HUMAN
+        return SeatKind.SCRIPTED
+
+    def _controller_for(self, seat: Seat) -> Any:
+        kind = "npc" if seat.role == "npc" else "scripted"
+        factory = self.factories.get(kind) or self.factories.get("scripted")
+        return factory(self.world, seat.agent_id, self.seed) if factory is not None else None
+
+    def _give_controller(self, seat: Seat) -> None:
+        if seat.kind in (SeatKind.NPC, SeatKind.SCRIPTED):
+            seat.controller = self._controller_for(seat)
+
+    def free_seat(self, role: protocol.Role, *, waiting: bool) -> Seat | None:
+        """The seat a new client with ``role`` would take, or ``None``.
+
+        Args:
+            role: ``player`` (a human seat, only while the episode waits) or ``npc`` (the
+                NPC's seat, unless a client holds it).
+            waiting: the episode has not started.
+
+        Returns:
+            The seat, or ``None`` if none is free.
+        """
+        for seat in self.seats.values():
+            if not seat.open:
+                continue
+            if role == "player" and seat.kind == SeatKind.HUMAN and waiting:
+                return seat
+            if role == "npc" and seat.role == "npc":
+                return seat
+        return None
+
+    def take(self, seat: Seat, member: Member, name: str) -> str:
+        """Give ``seat`` to a newly connected client; returns its new token."""
+        seat.member = member
+        seat.name = name
+        seat.token = secrets.token_urlsafe(18)
+        seat.participant = "P-" + secrets.token_hex(4)
+        seat.held_until = None
+        if seat.kind == SeatKind.NPC:
+            seat.controller = None  # a client took over the NPC's seat
+        self._on_change(seat, "join")
+        return seat.token
+
+    def rejoin(self, seat: Seat, member: Member) -> None:
+        """Give a seat back to its token holder (a reconnect); an older live connection is closed."""
+        old = seat.member
+        if old is not None and old is not member:
+            old.close_soon(1000, "replaced by a newer connection with this token")
+        seat.member = member
+        seat.held_until = None
+        self._on_change(seat, "rejoin")
+
+    def leave(self, member: Member, *, for_good: bool, now: float, running: bool, waiting: bool) -> None:
+        """A client dropped (its seat held for the grace period) or said bye (released at once)."""
+        for seat in self.seats.values():
+            if seat.member is member:
+                seat.member = None
+                seat.action = "stay"
+                if for_good or waiting:
+                    self.release(seat, running=running)
+                else:
+                    seat.held_until = now + self.config.grace_s
+                self._on_change(seat, "bye" if for_good else "drop")
+
+    def release(self, seat: Seat, *, running: bool) -> None:
+        """Free a seat (its token stops working); while running, a controller takes it over."""
+        seat.token = None
+        seat.held_until = None
+        seat.member = None
+        if running:
+            if seat.role == "npc" and seat.kind in (SeatKind.NPC, SeatKind.REMOTE):
+                factory = self.factories.get("npc")
+                seat.controller = factory(self.world, seat.agent_id, self.seed) if factory else None
+            elif self.factories.get("scripted") is not None:
+                seat.controller = self.factories["scripted"](self.world, seat.agent_id, self.seed)
+
+    def expire_held(self, now: float, *, running: bool) -> None:
+        """Release every seat whose grace period is over."""
+        for seat in self.seats.values():
+            if seat.held_until is not None and now > seat.held_until:
+                self.release(seat, running=running)
+                self._on_change(seat, "expired")
+
+    def seat_of_token(self, token: str) -> Seat | None:
+        """The seat a token holds here, if any (constant-time comparison)."""
+        found = None
+        for seat in self.seats.values():
+            if seat.token is not None and secrets.compare_digest(seat.token, token):
+                found = seat
+        return found
+
+    def all_connected(self) -> bool:
+        """Every seat that needs a connection has one."""
+        return all(s.member is not None for s in self.seats.values() if s.needs_connection)
+
+    def people(self) -> list[Seat]:
+        """The seats a person took (kind ``human`` and seated at least once): those asked the questionnaire."""
+        return [s for s in self.seats.values() if s.kind == SeatKind.HUMAN and s.participant is not None]
+
+    def members(self) -> list[Member]:
+        """The connections of the seated clients."""
+        return [s.member for s in self.seats.values() if s.member is not None]
+
+    def controller_kind(self, seat: Seat) -> str:
+        """``client``, ``local`` or ``none``: what drives the seat now (logged)."""
+        return "client" if seat.member else ("local" if seat.controller else "none")
+
+    # ------------------------------------------------------------ driving seats
+
+    def collect_actions(self, stats: TickStats) -> dict[str, str]:
+        """Every seat's action for this tick: the client's last one, or its controller's (else ``stay``)."""
+        actions: dict[str, str] = {}
+        for seat in self.seats.values():
+            if seat.member is not None:
+                actions[seat.agent_id] = seat.action
+                seat.action = "stay"
+            elif seat.controller is not None:
+                actions[seat.agent_id] = self._controller_action(seat, stats)
+            else:
+                actions[seat.agent_id] = "stay"
+        return actions
+
+    def _controller_action(self, seat: Seat, stats: TickStats) -> str:
+        ctl = seat.controller
+        try:
+            if not _is_split(ctl):
+                return _action_name(ctl.act(self.world))
+            job = seat.job
+            if job is not None and job.done():
+                seat.job = None
+                return _action_name(ctl.ground(self.world, job.result()))
+            if job is not None:
+                stats.npc_waits += 1
+            return "stay"
+        except Exception as exc:  # a controller bug must not stop the world
+            self._notice(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
+            return "stay"
+
+    def plan_controllers(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Start the slow part (``decide``) of every split controller in a worker thread."""
+        for seat in self.seats.values():
+            ctl = seat.controller
+            if seat.member is None and ctl is not None and _is_split(ctl) and seat.job is None:
+                obs = ctl.observe(self.world)
+                seat.job = loop.run_in_executor(None, ctl.decide, obs)
+
+    def beliefs(self) -> dict[str, Any] | None:
+        """The NPC controllers' beliefs (for the log), or ``None`` without any."""
+        from game_server.seats import _json_safe
+
+        out = {
+            s.agent_id: _json_safe(s.controller.belief())
+            for s in self.seats.values()
+            if s.role == "npc" and s.controller is not None and hasattr(s.controller, "belief")
+        }
+        return out or None
+
+    def cancel_jobs(self) -> None:
+        """Cancel every controller decision still running."""
+        for seat in self.seats.values():
+            if seat.job is not None:
+                seat.job.cancel()
