@@ -7,8 +7,14 @@ Rules of this module:
   applied to every agent (people, NPCs and scripted players alike), the chat said
   before it and ``hash``, the world's :func:`trajectory_hash` after it.
 - :func:`verify_log` rebuilds the World from the scenario and the seed, steps it with
-  the logged actions and compares the hash after every tick. It never raises for a bad
-  log: the first difference becomes a :class:`Mismatch` in the :class:`VerifyReport`.
+  the logged actions and compares, after every tick, the hash, the positions, the
+  objects and the events, and at the end the footer's outcome, metrics and tick count.
+  What re-simulation cannot re-derive (chat, answers, beliefs, seat changes, the
+  header's conditions, the footer's reason, times) is covered by the log's hash
+  chain (:mod:`game_server.session_log`): a log verifies only if both hold, so a log
+  whose chain was stripped (or one written before the chain, format 1) replays but
+  does not verify. It never raises for a bad log: the first difference becomes a
+  :class:`Mismatch` in the :class:`VerifyReport`.
 - :class:`Playback` is pure: a cursor over the logged ticks that turns each into the
   client's own :class:`human_client.render.ClientModel` view plus the NPC's belief.
   The terminal loop (``comity replay``) only reads keys and draws its lines.
@@ -20,6 +26,7 @@ observation never changes the trajectory, and replay does not re-run the NPC.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -118,6 +125,10 @@ class VerifyReport:
         complete: a footer is present and its tick count matches the tick lines.
         mismatch: the first difference (``None`` when ``ok``).
         notes: other remarks (e.g. ticks without a hash in an old log).
+        chain: the hash chain's state: ``verified``, ``unchained`` (format 1, or
+            stripped) or ``broken``; ``ok`` needs ``verified``.
+        replays: the re-simulation matched every re-derived field and the log is
+            complete (whatever the chain says).
     """
 
     path: str
@@ -128,12 +139,16 @@ class VerifyReport:
     complete: bool
     mismatch: Mismatch | None = None
     notes: tuple[str, ...] = ()
+    chain: str = "unchained"
+    replays: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict."""
         return {
             "path": self.path,
             "ok": self.ok,
+            "replays": self.replays,
+            "chain": self.chain,
             "ticks": self.ticks,
             "hashed": self.hashed,
             "truncated": self.truncated,
@@ -167,12 +182,15 @@ def _line_numbers(contents: SessionLogContents) -> list[int]:
     return out
 
 
-def load_world_for(contents: SessionLogContents, scenario_path: str | None = None) -> tuple[Any, Any]:
+def load_world_for(
+    contents: SessionLogContents, scenario_path: str | None = None, cache: dict[Any, Any] | None = None
+) -> tuple[Any, Any]:
     """Rebuild the scenario and a fresh World exactly as the log's header describes.
 
     Args:
         contents: a log read with :func:`read_log`.
         scenario_path: a scenario file to use instead of the header's scenario name.
+        cache: loaded scenarios by (name, overrides), shared across calls (one analysis).
 
     Returns:
         ``(scenario, world)``.
@@ -192,10 +210,13 @@ def load_world_for(contents: SessionLogContents, scenario_path: str | None = Non
     if not name:
         raise ReplayError(contents.path, "header field 'scenario' is missing")
     overrides = log_overrides(header)
+    key = (str(name), tuple(sorted(overrides.items())))
     try:
-        sc = load_scenario(str(name), overrides)
+        sc = cache[key] if cache is not None and key in cache else load_scenario(str(name), overrides)
     except ScenarioError as exc:
         raise ReplayError(contents.path, f"cannot load scenario {name!r} with overrides {overrides}: {exc}") from None
+    if cache is not None:
+        cache[key] = sc
     want = header.get("content_hash")
     if want and sc.content_hash != want:
         raise ReplayError(
@@ -230,17 +251,42 @@ def _metrics_differ(logged: Any, resim: Any, path: str = "") -> str | None:
     return None
 
 
-def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyReport:
-    """Re-simulate a log and compare every tick's hash with the logged one.
+def _plain(value: Any) -> Any:
+    """``value`` as it reads back from JSON (tuples as lists, keys as strings)."""
+    return json.loads(json.dumps(value, separators=(",", ":"), ensure_ascii=False, allow_nan=False))
+
+
+def _tick_differs(rec: Mapping[str, Any], world: Any, events: list[Any]) -> tuple[str, str] | None:
+    """The first re-derivable field of a tick line that differs from the re-simulation: ``(what, message)``."""
+    snap = world.snapshot()
+    if "positions" in rec:
+        want = {e["id"]: e["pos"] for e in snap.get("entities", [])}
+        if _plain(rec["positions"]) != _plain(want):
+            return "positions", f"logged positions {rec['positions']}, re-simulated {want}"
+    if "objects" in rec and _plain(rec["objects"]) != _plain(snap.get("objects", [])):
+        return "objects", "the logged objects differ from the re-simulated ones"
+    if "events" in rec:
+        got = _plain([e.to_dict() if hasattr(e, "to_dict") else e for e in events])
+        if _plain(rec["events"]) != got:
+            return "events", f"logged events {rec['events']}, re-simulated {got}"
+    return None
+
+
+def verify_log(
+    path: str | Path, *, scenario_path: str | None = None, cache: dict[Any, Any] | None = None
+) -> VerifyReport:
+    """Re-simulate a log, compare every re-derivable field, and check its hash chain.
 
     Args:
         path: the ``.jsonl`` log.
         scenario_path: a scenario file to use instead of the header's scenario name.
+        cache: loaded scenarios shared across calls (see :func:`load_world_for`).
 
     Returns:
-        The report: ``ok`` only if every tick's hash matched, the tick numbers follow
-        on, the log is complete (footer present, tick count as the footer says, last
-        line not cut) and the footer's metrics equal the re-simulated ones.
+        The report: ``ok`` only if every tick's hash, positions, objects and events
+        matched, the tick numbers follow on, the log is complete (footer present, tick
+        count as the footer says, last line not cut), the footer's outcome and metrics
+        equal the re-simulated ones, and the hash chain is present and holds.
 
     Raises:
         ReplayError: if the log has no header or its scenario cannot be loaded or
@@ -248,19 +294,40 @@ def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyR
         LogError: if a line other than a cut last line is not a JSON object.
         OSError: if the file cannot be read.
     """
+    from game_server.seats import _json_safe
     from game_server.world import WorldError
 
     contents = read_log(path)
-    _sc, world = load_world_for(contents, scenario_path)
+    _sc, world = load_world_for(contents, scenario_path, cache)
     header = contents.header or {}
     ticks = contents.ticks
     lines = _line_numbers(contents)
     notes: list[str] = []
     hashed = 0
+    chain = contents.chain
 
     def report(m: Mismatch | None, complete: bool) -> VerifyReport:
+        replays = m is None and complete
+        if replays and not chain.ok:
+            m = Mismatch(0, chain.line, "chain", chain.message)
+        if chain.state == "unchained":
+            notes.append(
+                "not tamper-evident: the log has no hash chain (written before format 2, or the chain was "
+                "stripped); only the re-simulated fields were checked"
+            )
+        elif chain.state == "broken" and m is not None and m.what != "chain":
+            notes.append(f"the hash chain is broken too: {chain.message}")
         return VerifyReport(
-            str(path), m is None and complete, len(ticks), hashed, contents.truncated, complete, m, tuple(notes)
+            str(path),
+            replays and chain.ok,
+            len(ticks),
+            hashed,
+            contents.truncated,
+            complete,
+            m,
+            tuple(notes),
+            chain.state,
+            replays,
         )
 
     h0 = header.get("hash")
@@ -280,7 +347,7 @@ def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyR
                 Mismatch(tick, lineno, "tick", f"the world ended at tick {world.tick}, the log goes on"), False
             )
         for c in rec.get("chat") or ():
-            sender = c.get("from")
+            sender = c.get("from") if isinstance(c, Mapping) else None
             if sender:
                 with contextlib.suppress(WorldError, ValueError):  # the live world refused it too
                     (world.emote if c.get("kind") == "emote" else world.say)(sender, str(c.get("text", "")))
@@ -288,19 +355,23 @@ def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyR
         if not isinstance(actions, Mapping):
             return report(Mismatch(tick, lineno, "action", "tick line has no 'actions' object"), False)
         try:
-            world.step(dict(actions))
-        except (WorldError, ValueError) as exc:
+            events = world.step(dict(actions))
+        except (WorldError, ValueError, TypeError) as exc:
             return report(Mismatch(tick, lineno, "action", f"the logged actions are not valid: {exc}"), False)
         want = rec.get("hash")
-        if want is None:
-            continue
-        hashed += 1
-        got = trajectory_hash(world)
-        if got != want:
-            return report(
-                Mismatch(tick, lineno, "hash", f"state after tick {tick} differs: logged {want}, re-simulated {got}"),
-                False,
-            )
+        if want is not None:
+            hashed += 1
+            got = trajectory_hash(world)
+            if got != want:
+                return report(
+                    Mismatch(
+                        tick, lineno, "hash", f"state after tick {tick} differs: logged {want}, re-simulated {got}"
+                    ),
+                    False,
+                )
+        diff = _tick_differs(rec, world, events)
+        if diff is not None:
+            return report(Mismatch(tick, lineno, diff[0], f"tick {tick}: {diff[1]}"), False)
     if hashed < len(ticks):
         notes.append(f"{len(ticks) - hashed} of {len(ticks)} tick lines carry no hash (only actions were replayed)")
     footer = contents.footer
@@ -311,23 +382,32 @@ def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyR
             Mismatch(last + 1, len(contents.records) + 2, "missing", f"the log is incomplete: {why} after tick {last}"),
             False,
         )
-    if footer.get("ticks") is not None and int(footer["ticks"]) != last:
+    footer_line = len(contents.records) + 1
+    if footer.get("ticks") is not None and footer["ticks"] != last:
         return report(
             Mismatch(
                 last + 1,
-                len(contents.records) + 1,
+                footer_line,
                 "missing",
                 f"the footer says {footer['ticks']} ticks but the log has tick lines up to {last}",
             ),
             False,
         )
-    logged_metrics = footer.get("metrics")
-    if isinstance(logged_metrics, Mapping) and "error" not in logged_metrics:
-        from game_server.instance import _json_safe
-
-        diff = _metrics_differ(logged_metrics, _json_safe(world.metrics()))
-        if diff:
-            return report(Mismatch(last, len(contents.records) + 1, "metrics", f"footer metrics differ: {diff}"), False)
+    try:
+        resim = {"metrics": _plain(_json_safe(world.metrics())), "outcome": _plain(_json_safe(world.outcome()))}
+    except Exception as exc:  # the live world failed the same way: its footer says so
+        resim = {"metrics": {"error": str(exc)}, "outcome": None}
+    for key in ("metrics", "outcome"):
+        if key not in footer:
+            continue
+        logged = _plain(footer[key])
+        diff_f = _metrics_differ(logged, resim[key])
+        if diff_f is None and (extra := _metrics_differ(resim[key], logged)) is not None:
+            diff_f = f"the log lacks what re-simulation gives ({extra})"
+        if diff_f is None and type(logged) is not type(resim[key]):
+            diff_f = f"logged {logged!r}, re-simulated {resim[key]!r}"
+        if diff_f:
+            return report(Mismatch(last, footer_line, key, f"footer {key} differ: {diff_f}"), False)
     return report(None, True)
 
 

@@ -21,8 +21,10 @@ __all__ = ["DESCRIPTION", "HELP", "add_arguments", "run"]
 HELP = "play back a logged session (or --verify it by re-simulation)"
 DESCRIPTION = (
     "Play a session log back in the terminal (space pause, arrows or n/p step, +/- speed, q quit), "
-    "or --verify: re-simulate it from the header's scenario, seed and the logged actions and check every "
-    "tick's state hash. Exit 0 for a good log, 1 for a log that differs or is incomplete, 2 for bad input."
+    "or --verify: re-simulate it from the header's scenario, seed and the logged actions, check every "
+    "tick's state hash, positions, objects and events and the footer's outcome, and check the log's hash "
+    "chain. Exit 0 for a log that verifies, 1 for one that differs, is incomplete or has no hash chain "
+    "(written before format 2, or stripped), 2 for bad input."
 )
 
 
@@ -31,7 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("logs", nargs="+", metavar="LOG.jsonl", help="session log(s); several only with --verify")
     parser.add_argument("--speed", type=float, default=1.0, help="playback speed multiplier (default 1)")
     parser.add_argument("--from", dest="start", type=int, default=0, metavar="TICK", help="start at this tick")
-    parser.add_argument("--verify", action="store_true", help="re-simulate and check every tick's state hash")
+    parser.add_argument(
+        "--verify", action="store_true", help="re-simulate and check every tick, the outcome and the hash chain"
+    )
     parser.add_argument("--plain", action="store_true", help="print one line a tick instead of the full screen")
     parser.add_argument("--scenario", default=None, metavar="PATH", help="scenario file to use instead of the header's")
     parser.add_argument("--json", action="store_true", help="with --verify: print the reports as JSON")
@@ -66,7 +70,9 @@ def _verify(args: argparse.Namespace) -> int:
             worst = max(worst, 1)
         if not args.json:
             if rep.ok:
-                print(f"{path}: ok, {rep.ticks} ticks re-simulated, every state hash matches")
+                print(f"{path}: ok, {rep.ticks} ticks re-simulated, every state hash matches, hash chain intact")
+            elif rep.replays and rep.chain == "unchained":
+                print(f"{path}: UNVERIFIED: {rep.ticks} ticks re-simulated and matching, but the log has no hash chain")
             else:
                 m = rep.mismatch
                 where = f"tick {m.tick} (line {m.line})" if m else "?"

@@ -309,11 +309,13 @@ def _unit_means(vals: Sequence[tuple[Any, Any, float]]) -> dict[Any, float]:
     return {u: sum(v) / len(v) for u, v in acc.items()}
 
 
-def analyze(paths: Sequence[str | Path], *, by: str = "condition") -> Report:
+def analyze(paths: Sequence[str | Path], *, by: str = "condition", verify: bool = True) -> Report:
     """Analyse session logs.
 
     Args:
         paths: ``.jsonl`` logs.
+        verify: re-simulate each log and check its hash chain; the notes name every
+            log that did not verify (:mod:`game_server.analysis.integrity`).
         by: the record field(s) to group by (``condition``, ``npc_kind``, ``scenario`` ...);
             several joined by commas give one group per combination
             (``condition,true_intention`` -> ``pogsmdp/exit``, as the seed's Fig. 10 splits
@@ -343,6 +345,11 @@ def analyze(paths: Sequence[str | Path], *, by: str = "condition") -> Report:
 
     groups = tuple(sorted({group_of(r) for r in records}))
     notes: list[str] = []
+    if verify:
+        from game_server.analysis.integrity import unverified_logs, unverified_note
+
+        if (note := unverified_note(unverified_logs(paths), len(paths))) is not None:
+            notes.append(note)
     incomplete = [r for r in records if not r.complete]
     if incomplete:
         notes.append(
