@@ -29,17 +29,33 @@ Grammar (lowest precedence first)::
   ``count(i: status_{i} == waiting) >= 2``.
 
 A boolean used as a number is 0 or 1.
+
+Limits (expressions come from scenario files a stranger may hand in; each breach is
+an :class:`ExprError`, found in bounded time): at most :data:`MAX_EXPR_CHARS`
+characters, :data:`MAX_EXPR_DEPTH` levels of nesting (brackets, ``not``, unary
+minus, quantifiers), :data:`MAX_ARITH_OPS` arithmetic operators, and numbers of
+at most :data:`MAX_NUMBER_CHARS` characters that are finite. A division whose
+divisor is zero for some value of the variables it reads (or a constant zero) is
+refused when the expression is bound, and
+:func:`parse_number` refuses a result that is not a finite number.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 
 __all__ = [
+    "MAX_ARITH_OPS",
+    "MAX_EXPR_CHARS",
+    "MAX_EXPR_DEPTH",
+    "MAX_NUMBER_CHARS",
     "And",
     "Compare",
     "Const",
@@ -75,6 +91,17 @@ class ExprError(ValueError):
         super().__init__(message if position < 0 else f"{message} (at character {position + 1})")
 
 
+#: Longest expression text accepted.
+MAX_EXPR_CHARS: Final = 2000
+#: Deepest nesting of brackets, ``not``, unary minus and quantifiers.
+MAX_EXPR_DEPTH: Final = 40
+#: Most arithmetic operators in one expression (each nests the tree one level).
+MAX_ARITH_OPS: Final = 200
+#: Longest number literal, in characters.
+MAX_NUMBER_CHARS: Final = 40
+#: Most states a divisor is checked on for zero (larger ones are checked when evaluated).
+_DIVISOR_STATES: Final = 100_000
+
 # ----------------------------------------------------------------------------- tokens
 _TOKEN = re.compile(
     r"\s*(?:(?P<num>\d+(?:\.\d*)?(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)"
@@ -97,6 +124,8 @@ def _tokenize(text: str) -> list[tuple[str, str, int]]:
             raise ExprError(f"unexpected character {text[start]!r} in {text!r}", start)
         kind = m.lastgroup or "op"
         start = m.start(kind)
+        if kind == "num" and len(m.group(kind)) > MAX_NUMBER_CHARS:
+            raise ExprError(f"a number of {len(m.group(kind))} characters (at most {MAX_NUMBER_CHARS})", start)
         out.append((kind, m.group(kind), start))
         pos = m.end()
     out.append(("end", "", n))
@@ -114,6 +143,18 @@ class _Parser:
         self.text = text
         self.toks = _tokenize(text)
         self.i = 0
+        self.depth = 0
+        self.ops = 0
+
+    def operator(self, pos: int) -> None:
+        self.ops += 1
+        if self.ops > MAX_ARITH_OPS:
+            raise ExprError(f"more than {MAX_ARITH_OPS} arithmetic operators", pos)
+
+    def deeper(self, pos: int) -> None:
+        self.depth += 1
+        if self.depth > MAX_EXPR_DEPTH:
+            raise ExprError(f"nested more than {MAX_EXPR_DEPTH} levels deep", pos)
 
     def peek(self) -> tuple[str, str, int]:
         return self.toks[self.i]
@@ -162,7 +203,10 @@ class _Parser:
     def not_(self) -> tuple:
         p = self.peek()[2]
         if self.accept("not"):
-            return ("not", self.not_(), p)
+            self.deeper(p)
+            node = ("not", self.not_(), p)
+            self.depth -= 1
+            return node
         return self.compare()
 
     def compare(self) -> tuple:
@@ -193,7 +237,7 @@ class _Parser:
         while True:
             k, v, _ = self.peek()
             if k == "op" and v in ("+", "-"):
-                self.take()
+                self.operator(self.take()[2])
                 node = ("arith", v, node, self.product(), p)
             else:
                 return node
@@ -204,7 +248,7 @@ class _Parser:
         while True:
             k, v, _ = self.peek()
             if k == "op" and v in ("*", "/"):
-                self.take()
+                self.operator(self.take()[2])
                 node = ("arith", v, node, self.unary(), p)
             else:
                 return node
@@ -212,16 +256,24 @@ class _Parser:
     def unary(self) -> tuple:
         p = self.peek()[2]
         if self.accept("-"):
-            return ("neg", self.unary(), p)
+            self.deeper(p)
+            node = ("neg", self.unary(), p)
+            self.depth -= 1
+            return node
         return self.atom()
 
     def atom(self) -> tuple:
         k, v, p = self.take()
         if k == "num":
-            return ("num", float(v), p)
+            value = float(v)
+            if not math.isfinite(value):
+                raise ExprError(f"the number {v[:20]}... is too large", p)
+            return ("num", value, p)
         if k == "op" and v == "(":
+            self.deeper(p)
             node = self.or_()
             self.expect(")")
+            self.depth -= 1
             return node
         if k == "name":
             if v in ("true", "false"):
@@ -232,8 +284,10 @@ class _Parser:
                 if k2 != "name" or idx in _KEYWORDS:
                     raise ExprError(f"expected an index name after {v}(, got {idx!r}", p2)
                 self.expect(":")
+                self.deeper(p)
                 body = self.or_()
                 self.expect(")")
+                self.depth -= 1
                 return ("quant", v, idx, body, p)
             if v in _KEYWORDS:
                 raise ExprError(f"unexpected keyword {v!r} in {self.text!r}", p)
@@ -256,7 +310,12 @@ def parse(text: str) -> tuple:
     """
     if not isinstance(text, str):
         raise ExprError(f"expected an expression as text, got {text!r}")
-    return _Parser(text).parse()
+    if len(text) > MAX_EXPR_CHARS:
+        raise ExprError(f"the expression has {len(text)} characters (at most {MAX_EXPR_CHARS})")
+    try:
+        return _Parser(text).parse()
+    except RecursionError:
+        raise ExprError(f"nested more than {MAX_EXPR_DEPTH} levels deep") from None
 
 
 # ----------------------------------------------------------------------------- bound nodes
@@ -425,7 +484,10 @@ def _bind(raw: tuple, env: _Env) -> Expr:
     if tag == "neg":
         return Arith("-", Const(0.0), _as_num(_bind(raw[1], env), pos))
     if tag == "arith":
-        return Arith(raw[1], _as_num(_bind(raw[2], env), pos), _as_num(_bind(raw[3], env), pos))
+        node = Arith(raw[1], _as_num(_bind(raw[2], env), pos), _as_num(_bind(raw[3], env), pos))
+        if node.op == "/":
+            _check_divisor(node.right, env, raw[3][-1])
+        return node
     if tag == "quant":
         kind, index, body = raw[1], raw[2], raw[3]
         if index not in env.indices:
@@ -477,6 +539,27 @@ def _bind(raw: tuple, env: _Env) -> Expr:
     raise AssertionError(tag)  # pragma: no cover
 
 
+def _check_divisor(divisor: Expr, env: _Env, pos: int) -> None:
+    """Refuse a divisor that is zero for some value of the variables it reads (or always)."""
+    reads = sorted(variables_of(divisor))
+    sizes = [len(env.values[v]) for v in reads]
+    if math.prod(sizes) > _DIVISOR_STATES:
+        return
+    width = max(reads, default=-1) + 1
+    combos = list(itertools.product(*(range(n) for n in sizes)))
+    states = np.zeros((len(combos), width), dtype=np.int64)
+    for row, combo in enumerate(combos):
+        for v, value in zip(reads, combo, strict=True):
+            states[row, v] = value
+    values = evaluate_number(divisor, states)
+    zero = np.flatnonzero(values == 0)
+    if zero.size:
+        when = ", ".join(f"{env.values[v][i]!s}" for v, i in zip(reads, combos[int(zero[0])], strict=True))
+        names = [n for n, i in env.names.items() if i in reads]
+        where = f" when {', '.join(names)} = {when}" if reads else ""
+        raise ExprError(f"division by zero{where}", pos)
+
+
 def _bind_side(raw: tuple, other: tuple, env: _Env) -> Expr:
     """Bind one side of a comparison; a bare name may be a value of the other side's variable."""
     if raw[0] in ("name", "num") and other[0] == "name" and other[1] in env.names:
@@ -519,8 +602,8 @@ def bind(
         The bound expression.
 
     Raises:
-        ExprError: if a name is unknown, a value does not belong to its variable, or
-            a condition and a number are mixed up.
+        ExprError: if a name is unknown, a value does not belong to its variable, a
+            condition and a number are mixed up, or a divisor can be zero.
     """
     names = {n: i for i, n in enumerate(variables)}
     values = [tuple(v) for v in variables.values()]
@@ -531,7 +614,10 @@ def bind(
         except ValueError:
             numbers.append(None)
     env = _Env(names, values, numbers, dict(params or {}), dict(indices or {}))
-    return _bind(raw, env)
+    try:
+        return _bind(raw, env)
+    except RecursionError:
+        raise ExprError(f"the expression is too long to bind (at most {MAX_EXPR_DEPTH} levels)") from None
 
 
 def parse_condition(
@@ -556,12 +642,16 @@ def parse_number(text: str, params: Mapping[str, float]) -> float:
     """Evaluate an arithmetic expression over parameters (``1 - noise``) to a number.
 
     Raises:
-        ExprError: if it is malformed, names an unknown parameter, or is not a number.
+        ExprError: if it is malformed, names an unknown parameter, is not a number, or
+            is not finite (an overflow).
     """
     node = bind(parse(text), {}, params=params)
     if _kind(node) != "num":
         raise ExprError(f"expected a number, got a condition in {text!r}")
-    return float(evaluate_number(node, np.zeros((1, 0), dtype=np.int64))[0])
+    value = float(evaluate_number(node, np.zeros((1, 0), dtype=np.int64))[0])
+    if not math.isfinite(value):
+        raise ExprError(f"{text!r} is not a finite number ({value})")
+    return value
 
 
 def variables_of(expr: Expr) -> frozenset[int]:

@@ -148,8 +148,8 @@ def _parameters(doc: YamlDoc, overrides: Mapping[str, str]) -> tuple[tuple[Param
             )
         par = known[key]
         try:
-            value = yaml.safe_load(str(text)) if str(text).strip() else text
-        except yaml.YAMLError:
+            value = yaml.safe_load(str(text)) if str(text).strip() and len(str(text)) <= 200 else text
+        except (yaml.YAMLError, ValueError, RecursionError):
             value = text
         if isinstance(par.default, int | float) and not isinstance(par.default, bool):
             if isinstance(value, bool) or not isinstance(value, int | float):
