@@ -21,13 +21,14 @@ from game_server.session_log import read_log
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _serve(log_dir: Path) -> tuple[subprocess.Popen, int]:
+def _serve(log_dir: Path, *extra: str, env: dict[str, str] | None = None) -> tuple[subprocess.Popen, int]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "comity", "serve", "--port", "0", "--tick-hz", "50", "--log-dir", str(log_dir)]
-        + ["--set", "door_time=25 s"],
+        + ["--set", "door_time=25 s", *extra],
         cwd=ROOT,
         stderr=subprocess.PIPE,
         text=True,
+        env=env,
     )
     assert proc.stderr is not None
     for line in proc.stderr:
@@ -36,6 +37,42 @@ def _serve(log_dir: Path) -> tuple[subprocess.Popen, int]:
             return proc, int(m.group(1))
     proc.kill()
     raise AssertionError(f"comity serve did not start (exit {proc.wait()})")
+
+
+def test_comity_serve_prints_the_npc_secret_and_only_it_takes_the_npc_seat(tmp_path: Path) -> None:
+    proc, port = _serve(tmp_path)
+    try:
+        assert proc.stderr is not None
+        line = proc.stderr.readline()
+        m = re.search(r"NPC secret (\S+)", line)
+        assert m, line
+        secret = m.group(1)
+
+        async def main() -> None:
+            ws = await _play_a_while(port, 2)
+            async with connect(f"ws://127.0.0.1:{port}") as bad:
+                await send(bad, type="hello", name="mallory", role="npc")
+                assert (await recv_until(bad, lambda m: True))["code"] == "npc_not_allowed"
+            async with connect(f"ws://127.0.0.1:{port}") as npc:
+                await send(npc, type="hello", name="npc", role="npc", secret=secret)
+                assert (await recv_until(npc, lambda m: m["type"] != "state"))["type"] == "welcome"
+            await ws.close()
+
+        run(main())
+    finally:
+        proc.terminate()
+        proc.wait(TIMEOUT)
+
+
+def test_comity_serve_takes_the_npc_secret_from_the_environment(tmp_path: Path) -> None:
+    secret = "from-the-environment-42"
+    proc, _port = _serve(tmp_path, env={**os.environ, "COMITY_NPC_SECRET": secret})
+    try:
+        assert proc.stderr is not None
+        assert f"NPC secret {secret} " in proc.stderr.readline()
+    finally:
+        proc.terminate()
+        proc.wait(TIMEOUT)
 
 
 async def _play_a_while(port: int, ticks: int) -> object:
