@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from comity.cli import main as comity
-from planner.pogsmdp_expr import ExprError, parse_condition, parse_number
+from planner.pogsmdp.expr import ExprError, parse_condition, parse_number
 from scenarios.errors import ScenarioError
 from scenarios.loader import DATA_DIR, load_scenario_text
 
