@@ -369,6 +369,10 @@ class Client:
                 self._busy = False
         except ConnectionClosed:
             return
+        except Exception:  # our bug (a frame that cannot be sent): close this client, say why in the log
+            log.exception("writer failed for %s", self.name)
+            with contextlib.suppress(Exception):
+                await ws.close(1011, "internal error")
 
 
 class GameServer:

@@ -40,10 +40,13 @@ from planner.io.entries import MAX_CELLS, EntryTable, ExpansionTooLarge, resolve
 from planner.io.lexer import KEYWORDS, NUMBER_START, SECTION_WORDS, locate, read_text, tokenize
 from planner.io.pomdp_writer import NAME_COMMENT
 
-__all__ = ["MAX_ITEMS", "parse_pomdp", "read_pomdp"]
+__all__ = ["MAX_ITEMS", "MAX_ROWS", "parse_pomdp", "read_pomdp"]
 
 #: Most states, actions or observations a file may declare.
 MAX_ITEMS = 10_000_000
+#: Most (action, state) rows of T or O a file may imply, so a small hostile header
+#: ("states: 100000  actions: 1000") is refused at once instead of checked row by row.
+MAX_ROWS = 20_000_000
 #: Probabilities may exceed 1 by this much (rounding in files).
 _PROB_SLACK = ROW_SUM_TOLERANCE
 _HEADER = ("discount", "values", "states", "actions", "observations")
@@ -318,8 +321,12 @@ class _Parser:
                 self.index[kind] = {n: k for k, n in enumerate(v)}  # type: ignore[arg-type]
             self.sizes[kind] = len(self.names[kind])
         S, A, Z = self.sizes["state"], self.sizes["action"], self.sizes["observation"]
-        if A * S * S * Z >= 2**62:
-            raise self.err(f"model too large for this reader ({S} states, {A} actions, {Z} observations)", at=0)
+        if A * S * S * Z >= 2**62 or A * S > MAX_ROWS or A * S * Z > 2**40:
+            raise self.err(
+                f"model too large for this reader ({S} states, {A} actions, {Z} observations; "
+                f"at most {MAX_ROWS} action-state rows)",
+                at=0,
+            )
         self.start_tok = self.i
         self.initial = np.full(S, 1.0 / S)
         if tk[self.i] == "start":
