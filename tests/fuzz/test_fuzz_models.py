@@ -89,8 +89,8 @@ def test_scenario_mutants_fail_only_with_located_errors(text: str) -> None:
         assert exc.file == "mutant.yaml" and exc.message
 
 
-_EXPR_TOKENS = ["(", ")", "not", "and", "or", "==", "<", "+", "-", "*", "/", "0", "1", "1e999", "door", "open",
-                "closed", "floor", "in", "[", "]", ",", "any", "all", "count", ":", "i", "{i}", "true", "9" * 50]  # fmt: skip
+_EXPR_TOKENS = ["(", ")", "not", "and", "or", "==", "<", "+", "-", "*", "/", "0", "1", "1e999", "door", "open"]
+_EXPR_TOKENS += ["closed", "floor", "in", "[", "]", ",", "any", "all", "count", ":", "i", "{i}", "true", "9" * 50]
 
 
 @FUZZ
