@@ -77,40 +77,12 @@ class NaiveBroadcast:
 
 def main(argv: list[str] | None = None) -> int:
     """``comity serve`` with :class:`NaiveBroadcast`; returns its exit code."""
-    import asyncio
-
     from comity.commands import serve
-    from game_server.server import ListenError, run_server
 
     parser = argparse.ArgumentParser(prog="naive_broadcast.py", description=__doc__)
     serve.add_arguments(parser)
     parser.set_defaults(max_instances_per_address=0, hello_rate=0.0)
-    args = parser.parse_args(argv)
-    server = serve.build_server(
-        args.scenario,
-        host=args.host,
-        port=args.port,
-        log_dir=None if args.no_logs else args.log_dir,
-        tick_hz=args.tick_hz,
-        npc=args.npc,
-        seats=args.seats,
-        seed=args.seed,
-        grace=args.grace,
-        max_ticks=args.max_ticks,
-        overrides=dict(s.split("=", 1) for s in args.set),
-        broadcaster=NaiveBroadcast,
-        limits=serve.server_limits(args),
-    )
-
-    def ready(srv: Any) -> None:
-        print(f"naive_broadcast: listening on ws://{args.host}:{srv.port} (scenario {args.scenario})", file=sys.stderr)
-
-    try:
-        asyncio.run(run_server(server, ready=ready))
-    except ListenError as exc:
-        print(f"naive_broadcast: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    return serve.run(parser.parse_args(argv), broadcaster=NaiveBroadcast)
 
 
 if __name__ == "__main__":

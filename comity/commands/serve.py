@@ -360,8 +360,14 @@ def _serve(server: Any, ready: Callable[[Any], None]) -> int:
     return 0
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run ``comity serve`` until SIGINT/SIGTERM. Returns 0, or 2 on bad input."""
+def run(args: argparse.Namespace, *, broadcaster: Any = None) -> int:
+    """Run ``comity serve`` until SIGINT/SIGTERM. Returns 0, or 2 on bad input.
+
+    Args:
+        args: the parsed options.
+        broadcaster: a state fan-out factory instead of the server's own (the load
+            benchmark's naive one, ``bench/naive_broadcast.py``).
+    """
     from comity.commands._scenario_args import ScenarioArgumentError, parse_overrides
     from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
@@ -388,6 +394,7 @@ def run(args: argparse.Namespace) -> int:
             overrides=overrides,
             questionnaire=args.questionnaire,
             start_on_action=args.start_on_action,
+            broadcaster=broadcaster,
             limits=server_limits(args),
         )
     except (ScenarioError, PlannerError, ValueError) as exc:

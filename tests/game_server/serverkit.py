@@ -139,3 +139,40 @@ async def join(server: GameServer, name: str = "ann", **hello: Any) -> tuple[Cli
 def run(coro: Any) -> Any:
     """Run a test coroutine with the global timeout."""
     return asyncio.run(asyncio.wait_for(coro, 6 * TIMEOUT))
+
+
+async def play_logged_episode(log_dir: Path, *, max_ticks: int = 40, seed: int = 3) -> Path:
+    """One real server episode (scripted NPC, a person sending moves and chat), answered; its log.
+
+    The server is ``comity serve``'s own (``build_server``), at 100 Hz, logging to ``log_dir``.
+    """
+    from websockets.exceptions import ConnectionClosed
+
+    from comity.commands.serve import build_server
+
+    server = build_server(
+        "elevator",
+        port=0,
+        log_dir=str(log_dir),
+        tick_hz=100.0,
+        seed=seed,
+        max_ticks=max_ticks,
+        overrides=dict(OVERRIDES),
+        questionnaire_timeout_s=TIMEOUT,
+    )
+    await server.start()
+    try:
+        ws, _welcome = await join(server, "ann")
+        await send(ws, type="say", text="after you")
+        for move in ("north", "west", "east", "south") * 3:
+            await send(ws, type="act", action=move)
+            await asyncio.sleep(0.015)
+        end = await recv_until(ws, lambda m: m["type"] == "episode_end")
+        for q in end["questionnaire"]:
+            await send(ws, type="answer", item=q["item"], value=q["min"])
+        with contextlib.suppress(ConnectionClosed, TimeoutError):
+            while True:
+                await asyncio.wait_for(ws.recv(), TIMEOUT)
+    finally:
+        await server.stop()
+    return next(log_dir.glob("*.jsonl"))

@@ -8,15 +8,13 @@ re-simulation naming the line, and ``comity analyze`` must name the log.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
-from serverkit import TIMEOUT, join, recv_until, running_server, send
-from websockets.exceptions import ConnectionClosed
+from serverkit import TIMEOUT, play_logged_episode
 
 from comity.cli import main as comity
 from game_server.analysis.integrity import unverified_logs
@@ -26,25 +24,9 @@ from game_server.session_log import read_log
 Edit = Callable[[list[dict[str, Any]]], None]
 
 
-async def _episode(tmp_path: Path) -> Path:
-    async with running_server(tmp_path, tick_hz=100.0, max_ticks=40) as server:
-        ws, _ = await join(server, "ann")
-        await send(ws, type="say", text="after you")
-        for move in ("north", "west", "east", "south") * 3:
-            await send(ws, type="act", action=move)
-            await asyncio.sleep(0.015)
-        end = await recv_until(ws, lambda m: m["type"] == "episode_end")
-        for q in end["questionnaire"]:
-            await send(ws, type="answer", item=q["item"], value=q["min"])
-        with contextlib.suppress(ConnectionClosed, TimeoutError):
-            while True:
-                await asyncio.wait_for(ws.recv(), TIMEOUT)
-    return next((tmp_path / "logs").glob("*.jsonl"))
-
-
 @pytest.fixture(scope="module")
 def honest(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return asyncio.run(asyncio.wait_for(_episode(tmp_path_factory.mktemp("tamper")), 6 * TIMEOUT))
+    return asyncio.run(asyncio.wait_for(play_logged_episode(tmp_path_factory.mktemp("tamper")), 6 * TIMEOUT))
 
 
 def _edited(src: Path, dst: Path, edit: Edit, *, keep_chain: bool = True) -> Path:

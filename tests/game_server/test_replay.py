@@ -8,48 +8,16 @@ import json
 from pathlib import Path
 
 import pytest
-from serverkit import OVERRIDES, TIMEOUT, join, recv_until, send
+from serverkit import TIMEOUT, join, play_logged_episode, recv_until, send
 from websockets.exceptions import ConnectionClosed
 
 from game_server.replay import Playback, ReplayError, belief_lines, verify_log
 from game_server.session_log import read_log
 
 
-async def _play_episode(log_dir: Path, *, max_ticks: int = 40, seed: int = 3) -> Path:
-    """One real server episode (scripted NPC, a person sending moves and chat), answered."""
-    from comity.commands.serve import build_server
-
-    server = build_server(
-        "elevator",
-        port=0,
-        log_dir=str(log_dir),
-        tick_hz=100.0,
-        seed=seed,
-        max_ticks=max_ticks,
-        overrides=dict(OVERRIDES),
-        questionnaire_timeout_s=TIMEOUT,
-    )
-    await server.start()
-    try:
-        ws, _welcome = await join(server, "ann")
-        await send(ws, type="say", text="after you")
-        for move in ("north", "west", "east", "south") * 3:
-            await send(ws, type="act", action=move)
-            await asyncio.sleep(0.015)
-        end = await recv_until(ws, lambda m: m["type"] == "episode_end")
-        for q in end["questionnaire"]:
-            await send(ws, type="answer", item=q["item"], value=q["min"])
-        with contextlib.suppress(ConnectionClosed, TimeoutError):
-            while True:
-                await asyncio.wait_for(ws.recv(), TIMEOUT)
-    finally:
-        await server.stop()
-    return next(log_dir.glob("*.jsonl"))
-
-
 @pytest.fixture(scope="module")
 def server_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return asyncio.run(asyncio.wait_for(_play_episode(tmp_path_factory.mktemp("logs")), 6 * TIMEOUT))
+    return asyncio.run(asyncio.wait_for(play_logged_episode(tmp_path_factory.mktemp("logs")), 6 * TIMEOUT))
 
 
 def _rewrite(src: Path, dst: Path, edit) -> Path:  # type: ignore[no-untyped-def]
