@@ -12,9 +12,8 @@ Rules of this module:
   :mod:`game_server.broadcast` sends the state, :mod:`game_server.questionnaire_phase`
   checks answers, :mod:`game_server.session_log` writes the typed records; this
   module runs the episode through its phases (:mod:`game_server.phases`).
-- A controller's slow part (``decide``) runs in a worker thread through
-  ``loop.run_in_executor``; its result is applied at the next tick it is ready
-  for (until then its avatar stays).
+- Seats that no client holds are driven by controllers built by name through
+  :class:`game_server.controllers.SeatControllers` (see :mod:`game_server.seating`).
 - Nothing one client sends can end another's episode: text is checked by the
   protocol, and any exception in a tick ends only that instance, with
   ``internal_error`` in its footer and every client closed with a reason.
@@ -28,19 +27,18 @@ import asyncio
 import dataclasses
 import logging
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any
 
 from game_server import protocol
 from game_server.broadcast import Broadcaster, BroadcasterFactory, SharedBroadcast, named_snapshot, public_events
+from game_server.controllers import Controller, SeatControllers
 from game_server.phases import Phase, PhaseError, next_phase
 from game_server.questionnaire_phase import Questionnaire
 from game_server.replay import trajectory_hash
 from game_server.seating import SeatTable
 from game_server.seats import (
     DEFAULT_QUESTIONNAIRE,
-    Controller,
-    ControllerFactory,
     InstanceConfig,
     JoinError,
     Member,
@@ -65,7 +63,6 @@ from game_server.tick_schedule import TickSchedule, phase_offset
 __all__ = [
     "DEFAULT_QUESTIONNAIRE",
     "Controller",
-    "ControllerFactory",
     "Instance",
     "InstanceConfig",
     "JoinError",
@@ -92,7 +89,7 @@ class Instance:
         world: the World (already constructed and seeded).
         seed: the seed it was built with (logged).
         config: shared settings.
-        factories: seat kind -> controller factory (``npc`` and ``scripted``).
+        controllers: who drives the seats no client holds (names, scenario, people model).
         broadcaster: builds the state fan-out (default :class:`SharedBroadcast`).
         on_log_failure: called once with the error if the session log cannot be written.
     """
@@ -103,7 +100,7 @@ class Instance:
         world: Any,
         seed: int,
         config: InstanceConfig,
-        factories: Mapping[str, ControllerFactory],
+        controllers: SeatControllers,
         *,
         broadcaster: BroadcasterFactory | None = None,
         on_log_failure: Callable[[OSError], None] | None = None,
@@ -132,7 +129,7 @@ class Instance:
         self._on_log_failure = on_log_failure
         self._map = tuple(world.map_rows())
         self._schedule = TickSchedule(config.tick_hz, phase_offset(instance_id), self.stats)
-        self.seat_table = SeatTable(world, seed, config, factories, self._seat_changed, self._notices.append)
+        self.seat_table = SeatTable(world, seed, config, controllers, self._seat_changed, self._notices.append)
         self.seats: dict[str, Seat] = self.seat_table.seats
         self.questionnaire = Questionnaire(config, self.seat_table)
         make = broadcaster or SharedBroadcast
@@ -356,7 +353,6 @@ class Instance:
         self._schedule.begin(loop.time())
         self._broadcast([])
         await self._broadcaster.flush()
-        self.seat_table.plan_controllers(loop)
         while self.phase == Phase.RUNNING:
             late = await self._schedule.wait_next(loop)
             if self.phase != Phase.RUNNING:
@@ -384,7 +380,7 @@ class Instance:
     def _tick(self, loop: asyncio.AbstractEventLoop, late_s: float = 0.0) -> None:
         world = self.world
         self.seat_table.expire_held(time.monotonic(), running=True)
-        actions = self.seat_table.collect_actions(self.stats)
+        actions = self.seat_table.collect_actions()
         chat = self._apply_chat()
         try:
             events = [e.to_dict() if hasattr(e, "to_dict") else _json_safe(e) for e in world.step(actions)]
@@ -413,8 +409,6 @@ class Instance:
             return
         if world.done or tick >= self.config.max_ticks:
             self._end()
-        else:
-            self.seat_table.plan_controllers(loop)
 
     def _broadcast(self, events: list[Any]) -> dict[str, Any]:
         snap = named_snapshot(self.world, self.seat_table)
@@ -509,6 +503,5 @@ class Instance:
             code, why = 1000, "episode over"
         for m in self._members():
             m.close_soon(code, why)
-        self.seat_table.cancel_jobs()
         self._started.set()
         self._finished.set()

@@ -5,8 +5,11 @@ Rules of this module (the one place where an instance's seats are filled):
 - Every agent of the world has one :class:`~game_server.seats.Seat`. Its kind comes
   from the config, else from its role (the NPC's seat is ``npc``, the first person's
   ``human``, any other ``scripted``).
-- A seat with nobody connected is driven by a controller from the factories
-  (``npc`` for the NPC's role, ``scripted`` for the rest), or stays put.
+- A seat with nobody connected is driven by a controller built by name through
+  :class:`game_server.controllers.SeatControllers` (the contract is documented in
+  :mod:`game_server.controllers`), each with its own generator
+  ``default_rng([seed, 7, seat index])``; ``act`` runs on the event loop, so it is
+  fast. A seat without a controller stays put.
 - A token is a fresh ``secrets.token_urlsafe`` per seat taken; it is compared in
   constant time and only ever against this table's seats.
 - Seat changes are reported through ``on_change(seat, what)`` (the instance logs
@@ -16,22 +19,15 @@ Rules of this module (the one place where an instance's seats are filled):
 
 from __future__ import annotations
 
-import asyncio
 import secrets
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator
 from typing import Any
 
+import numpy as np
+
 from game_server import protocol
-from game_server.seats import (
-    ControllerFactory,
-    InstanceConfig,
-    Member,
-    Seat,
-    SeatKind,
-    TickStats,
-    _action_name,
-    _is_split,
-)
+from game_server.controllers import SeatControllers
+from game_server.seats import InstanceConfig, Member, Seat, SeatKind, _action_name, _json_safe
 
 __all__ = ["SeatTable"]
 
@@ -41,9 +37,9 @@ class SeatTable:
 
     Args:
         world: the instance's World.
-        seed: its seed (passed to controller factories).
+        seed: its seed (each controller's generator is ``[seed, 7, seat index]``).
         config: the instance settings (seat kinds, grace period).
-        factories: seat kind -> controller factory (``npc`` and ``scripted``).
+        controllers: who drives the seats no client holds (names, scenario, people model).
         on_change: called as ``on_change(seat, what)`` when a seat changes hands.
         notice: called with a one-line notice for every client (a controller failed).
     """
@@ -53,14 +49,14 @@ class SeatTable:
         world: Any,
         seed: int,
         config: InstanceConfig,
-        factories: Mapping[str, ControllerFactory],
+        controllers: SeatControllers,
         on_change: Callable[[Seat, str], None],
         notice: Callable[[str], None],
     ) -> None:
         self.world = world
         self.seed = seed
         self.config = config
-        self.factories = factories
+        self.controllers = controllers
         self._on_change = on_change
         self._notice = notice
         self.seats: dict[str, Seat] = {}
@@ -87,14 +83,15 @@ class SeatTable:
             return SeatKind.HUMAN
         return SeatKind.SCRIPTED
 
-    def _controller_for(self, seat: Seat) -> Any:
-        kind = "npc" if seat.role == "npc" else "scripted"
-        factory = self.factories.get(kind) or self.factories.get("scripted")
-        return factory(self.world, seat.agent_id, self.seed) if factory is not None else None
-
     def _give_controller(self, seat: Seat) -> None:
         if seat.kind in (SeatKind.NPC, SeatKind.SCRIPTED):
-            seat.controller = self._controller_for(seat)
+            self._build_controller(seat)
+
+    def _build_controller(self, seat: Seat, *, npc_only: bool = False) -> None:
+        """A fresh controller for ``seat``, with its own generator ``[seed, 7, seat index]``."""
+        seat.controller = self.controllers.build(seat.agent_id, seat.role, npc_only=npc_only)
+        index = list(self.world.agent_ids).index(seat.agent_id)
+        seat.rng = np.random.default_rng([self.seed, 7, index])
 
     def free_seat(self, role: protocol.Role, *, waiting: bool) -> Seat | None:
         """The seat a new client with ``role`` would take, or ``None``.
@@ -155,11 +152,8 @@ class SeatTable:
         seat.held_until = None
         seat.member = None
         if running:
-            if seat.role == "npc" and seat.kind in (SeatKind.NPC, SeatKind.REMOTE):
-                factory = self.factories.get("npc")
-                seat.controller = factory(self.world, seat.agent_id, self.seed) if factory else None
-            elif self.factories.get("scripted") is not None:
-                seat.controller = self.factories["scripted"](self.world, seat.agent_id, self.seed)
+            npc = seat.role == "npc" and seat.kind in (SeatKind.NPC, SeatKind.REMOTE)
+            self._build_controller(seat, npc_only=npc)
 
     def expire_held(self, now: float, *, running: bool) -> None:
         """Release every seat whose grace period is over."""
@@ -194,56 +188,28 @@ class SeatTable:
 
     # ------------------------------------------------------------ driving seats
 
-    def collect_actions(self, stats: TickStats) -> dict[str, str]:
+    def collect_actions(self) -> dict[str, str]:
         """Every seat's action for this tick: the client's last one, or its controller's (else ``stay``)."""
         actions: dict[str, str] = {}
         for seat in self.seats.values():
             if seat.member is not None:
                 actions[seat.agent_id] = seat.action
                 seat.action = "stay"
-            elif seat.controller is not None:
-                actions[seat.agent_id] = self._controller_action(seat, stats)
+            elif seat.controller is not None and seat.rng is not None:
+                try:
+                    actions[seat.agent_id] = _action_name(seat.controller.act(self.world, seat.rng))
+                except Exception as exc:  # a controller bug must not stop the world
+                    self._notice(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
+                    actions[seat.agent_id] = "stay"
             else:
                 actions[seat.agent_id] = "stay"
         return actions
 
-    def _controller_action(self, seat: Seat, stats: TickStats) -> str:
-        ctl = seat.controller
-        try:
-            if not _is_split(ctl):
-                return _action_name(ctl.act(self.world))
-            job = seat.job
-            if job is not None and job.done():
-                seat.job = None
-                return _action_name(ctl.ground(self.world, job.result()))
-            if job is not None:
-                stats.npc_waits += 1
-            return "stay"
-        except Exception as exc:  # a controller bug must not stop the world
-            self._notice(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
-            return "stay"
-
-    def plan_controllers(self, loop: asyncio.AbstractEventLoop) -> None:
-        """Start the slow part (``decide``) of every split controller in a worker thread."""
-        for seat in self.seats.values():
-            ctl = seat.controller
-            if seat.member is None and ctl is not None and _is_split(ctl) and seat.job is None:
-                obs = ctl.observe(self.world)
-                seat.job = loop.run_in_executor(None, ctl.decide, obs)
-
     def beliefs(self) -> dict[str, Any] | None:
         """The NPC controllers' beliefs (for the log), or ``None`` without any."""
-        from game_server.seats import _json_safe
-
         out = {
             s.agent_id: _json_safe(s.controller.belief())
             for s in self.seats.values()
-            if s.role == "npc" and s.controller is not None and hasattr(s.controller, "belief")
+            if s.role == "npc" and s.controller is not None
         }
         return out or None
-
-    def cancel_jobs(self) -> None:
-        """Cancel every controller decision still running."""
-        for seat in self.seats.values():
-            if seat.job is not None:
-                seat.job.cancel()
