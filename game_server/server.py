@@ -49,7 +49,7 @@ from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
 from websockets.frames import CloseCode, Frame, Opcode
 from websockets.http11 import Request, Response
-from websockets.protocol import Event, State
+from websockets.protocol import State
 
 from game_server import protocol
 from game_server.controllers import SeatControllers
@@ -184,25 +184,33 @@ class ListenError(OSError):
 class _Connection(ServerConnection):
     """websockets' server connection with a token bucket on incoming pings.
 
-    websockets answers every ping with a pong by itself; a client over
-    :attr:`ServerConfig.ping_burst` pings (refilled at ``ping_rate``) is failed with
-    1008 ``too many pings`` and sends nothing more that is answered.
+    websockets answers every ping with a pong inside its parser, before any event
+    reaches the connection; so the bucket sits in front of the protocol's
+    ``recv_frame``. A ping over :attr:`ServerConfig.ping_burst` (refilled at
+    ``ping_rate`` a second) fails the connection with 1008 ``too many pings`` and is
+    not answered, nor is any ping after it.
     """
 
     ping_rate: float = 0.0
     ping_burst: float = 0.0
 
-    def process_event(self, event: Event) -> None:
-        if isinstance(event, Frame) and event.opcode is Opcode.PING and self.ping_rate > 0:
-            bucket = getattr(self, "_pings", None)
-            if bucket is None:
-                bucket = self._pings = TokenBucket(self.ping_rate, self.ping_burst)
-            if not bucket.take(time.monotonic()):
-                with contextlib.suppress(Exception):
-                    self.protocol.fail(CloseCode.POLICY_VIOLATION, "too many pings")
-                    self.send_data()
-                return
-        super().process_event(event)
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if self.ping_rate > 0:
+            proto = self.protocol
+            inner = proto.recv_frame
+            bucket = TokenBucket(self.ping_rate, self.ping_burst)
+
+            def recv_frame(frame: Frame) -> None:
+                if frame.opcode is Opcode.PING:
+                    if proto.state is not State.OPEN:
+                        return  # failed already: answer nothing more
+                    if not bucket.take(time.monotonic()):
+                        proto.fail(CloseCode.POLICY_VIOLATION, "too many pings")
+                        return
+                inner(frame)
+
+            proto.recv_frame = recv_frame  # type: ignore[method-assign]
 
 
 #: What ``GET /metrics`` reports: (name, Prometheus type, help text).

@@ -335,7 +335,7 @@ def test_a_ping_flood_is_closed_with_1008(tmp_path: Path) -> None:
                 answered = sum(1 for w in done if not w.cancelled() and w.exception() is None)
             await _drain(ws)
             assert ws.close_code == 1008 and "ping" in (ws.close_reason or "")
-            assert answered <= 15  # the burst, its refill, and the pong already queued for the last one
+            assert answered <= 11  # the burst of 10 and what refilled meanwhile; none after the close
             again, ok = await join(server, "bob")  # the server still serves
             assert ok["type"] == "welcome"
             await again.close()
