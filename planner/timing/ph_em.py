@@ -20,6 +20,13 @@ For an Erlang branch the conditional expectations are closed-form:
   (``Q`` the regularised upper incomplete gamma: ``S_j(c) = Q(k_j, lam_j c)``);
 * M-step: ``w_j = sum_i r_ij / n``, ``lam_j = k_j sum_i r_ij / sum_i r_ij E[X_i | J=j]``.
 
+Delays logged at a resolution ``r`` (a tick: the world fires an event on the first tick
+at or after its delay) are interval-censored: the delay lies in ``(x - r, x]``. Then
+
+* E-step, interval ``(a, b]``: ``r_ij ∝ w_j (S_j(a) - S_j(b))``, and
+  ``E[X | a < X <= b, J=j] = (k_j / lam_j) D(k_j + 1) / D(k_j)`` with
+  ``D(m) = Q(m, lam_j a) - Q(m, lam_j b)``.
+
 The complete-data log-likelihood of an Erlang branch depends on ``x`` only through ``x``
 and ``log x`` (the latter without the rate), so this is an exact EM: the censored
 log-likelihood ``sum log f(x_i) + sum log S(c_i)`` never decreases from one iteration
@@ -34,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special
 
-__all__ = ["ErlangMixtureFit", "censored_loglik", "em_erlang_mixture", "structures"]
+__all__ = ["ErlangMixtureFit", "censored_loglik", "compress", "em_erlang_mixture", "structures"]
 
 #: Rates and weights are kept away from 0 by these floors (an empty branch stays fit-able).
 _MIN_WEIGHT = 1e-12
@@ -120,6 +127,30 @@ def _log_sf(c: np.ndarray, k: np.ndarray, lam: np.ndarray) -> np.ndarray:
     return out
 
 
+def compress(values: np.ndarray, lower: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Distinct values (with their lower bounds) and how often each occurs.
+
+    Delays logged to the tick take few distinct values; every likelihood and E-step
+    here is a sum over observations, so it runs over the distinct ones, weighted.
+
+    Returns:
+        ``(values, lower, counts)``; ``lower`` is ``None`` when it was.
+    """
+    v = np.asarray(values, dtype=np.float64).reshape(-1)
+    lo = None if lower is None else np.asarray(lower, dtype=np.float64).reshape(-1)
+    if v.size == 0:
+        return v, lo, np.empty(0)
+    order = np.lexsort((v,) if lo is None else (lo, v))
+    vs = v[order]
+    new = np.r_[True, vs[1:] != vs[:-1]]
+    if lo is not None:
+        ls = lo[order]
+        new |= np.r_[True, ls[1:] != ls[:-1]]
+    starts = np.flatnonzero(new)
+    counts = np.diff(np.r_[starts, v.size]).astype(np.float64)
+    return vs[starts], (None if lo is None else ls[starts]), counts
+
+
 def _logsumexp_rows(a: np.ndarray) -> np.ndarray:
     """``log sum_j exp(a_ij)`` per row (plain numpy: scipy's is slow on small arrays)."""
     m = a.max(axis=1, keepdims=True)
@@ -128,13 +159,13 @@ def _logsumexp_rows(a: np.ndarray) -> np.ndarray:
         return (m + np.log(np.exp(a - m).sum(axis=1, keepdims=True)))[:, 0]
 
 
-def _posterior(a: np.ndarray) -> tuple[np.ndarray, float]:
-    """Row-normalised ``exp(a)`` (branch responsibilities) and ``sum_i log sum_j exp(a_ij)``."""
+def _posterior(a: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, float]:
+    """Row-normalised ``exp(a)`` (branch responsibilities) and ``sum_i counts_i log sum_j exp(a_ij)``."""
     norm = _logsumexp_rows(a)
     safe = np.where(np.isfinite(norm), norm, 0.0)
     r = np.exp(a - safe[:, None])
     r = np.where(np.isfinite(norm)[:, None], r, 1.0 / a.shape[1])
-    return r, float(norm.sum())
+    return r, float(counts @ norm)
 
 
 def _tail_mean(c: np.ndarray, k: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -152,8 +183,41 @@ def _tail_mean(c: np.ndarray, k: np.ndarray, lam: np.ndarray) -> np.ndarray:
     return np.maximum(out, c[:, None])
 
 
+def _log_interval(a: np.ndarray, b: np.ndarray, k: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """``log(S_j(a) - S_j(b))`` for intervals ``(a_i, b_i]``, shape ``(n, M)``."""
+    la, lb = _log_sf(a, k, lam), _log_sf(b, k, lam)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = la + np.log1p(-np.exp(lb - la))
+    # an interval too narrow for the difference: its density times its width
+    narrow = ~np.isfinite(out)
+    if np.any(narrow):
+        mid = 0.5 * (a + b)
+        width = np.broadcast_to((b - a)[:, None], out.shape)
+        out[narrow] = (_log_pdf(mid, k, lam) + np.log(np.maximum(width, 1e-300)))[narrow]
+    return out
+
+
+def _interval_mean(a: np.ndarray, b: np.ndarray, k: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """``E[X | a < X <= b]`` per interval and branch, shape ``(n, M)``."""
+    za, zb = lam * a[:, None], lam * b[:, None]
+    num = special.gammaincc(k + 1.0, za) - special.gammaincc(k + 1.0, zb)
+    den = special.gammaincc(k, za) - special.gammaincc(k, zb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = (k / lam) * num / den
+    lo, hi = a[:, None], b[:, None]
+    bad = ~np.isfinite(out) | (den <= 1e-300)
+    if np.any(bad):
+        out[bad] = np.broadcast_to(0.5 * (lo + hi), out.shape)[bad]
+    return np.clip(out, lo, hi)
+
+
 def censored_loglik(
-    observed: np.ndarray, censored: np.ndarray, k: np.ndarray, weights: np.ndarray, rates: np.ndarray
+    observed: np.ndarray,
+    censored: np.ndarray,
+    k: np.ndarray,
+    weights: np.ndarray,
+    rates: np.ndarray,
+    lower: np.ndarray | None = None,
 ) -> float:
     """The censored log-likelihood ``sum log f(x) + sum log S(c)`` of an Erlang mixture.
 
@@ -161,6 +225,8 @@ def censored_loglik(
         observed: observed delays (seconds, ``> 0``).
         censored: censoring times (seconds, ``>= 0``).
         k, weights, rates: the mixture.
+        lower: if given, each observed delay is only known to lie in
+            ``(lower[i], observed[i]]`` and contributes ``log(S(lower) - S(observed))``.
 
     Returns:
         The log-likelihood (``-inf`` if some observation is impossible).
@@ -170,9 +236,12 @@ def censored_loglik(
     rates = np.asarray(rates, dtype=np.float64)
     total = 0.0
     if observed.size:
-        total += float(_logsumexp_rows(lw + _log_pdf(observed, k, rates)).sum())
+        x, lo, nx = compress(observed, lower)
+        dens = _log_pdf(x, k, rates) if lo is None else _log_interval(lo, x, k, rates)
+        total += float(nx @ _logsumexp_rows(lw + dens))
     if censored.size:
-        total += float(_logsumexp_rows(lw + _log_sf(censored, k, rates)).sum())
+        c, _, nc = compress(censored)
+        total += float(nc @ _logsumexp_rows(lw + _log_sf(c, k, rates)))
     return total
 
 
@@ -195,6 +264,7 @@ def em_erlang_mixture(
     max_iter: int = 500,
     tol: float = 1e-8,
     start: tuple[np.ndarray, np.ndarray] | None = None,
+    lower: np.ndarray | None = None,
 ) -> ErlangMixtureFit:
     """Fit the weights and rates of an Erlang mixture of structure ``k`` by EM.
 
@@ -206,6 +276,8 @@ def em_erlang_mixture(
         tol: stop when the log-likelihood gains less than ``tol * (1 + |loglik|)``.
         start: starting ``(weights, rates)``; by default branch means at quantiles of
             the observed delays.
+        lower: if given, observed delay ``i`` is only known to lie in
+            ``(lower[i], observed[i]]`` (delays logged to the tick), ``0 <= lower < observed``.
 
     Returns:
         The fit, with the log-likelihood after every iteration in ``trace``.
@@ -222,25 +294,34 @@ def em_erlang_mixture(
         raise ValueError("em_erlang_mixture: observed delays must be > 0 and censoring times >= 0, all finite")
     if not k or min(k) < 1:
         raise ValueError(f"em_erlang_mixture: k must be a non-empty tuple of stage counts >= 1, got {k!r}")
+    lo = None if lower is None else np.asarray(lower, dtype=np.float64).reshape(-1)
+    if lo is not None and (lo.shape != x.shape or np.any(lo < 0) or np.any(lo >= x)):
+        raise ValueError("em_erlang_mixture: lower must hold one bound per observed delay, 0 <= lower < observed")
     kk = np.asarray(k, dtype=np.float64)
     w, lam = start if start is not None else _start(x, c, kk)
     w = np.asarray(w, dtype=np.float64).copy()
     lam = np.asarray(lam, dtype=np.float64).copy()
     n = x.size + c.size
+    x, lo, nx = compress(x, lo)
+    c, _, nc = compress(c)
     trace: list[float] = []
     converged = False
     it = 0
     while True:
         # E-step; its normalisers are the log-likelihood of the current parameters
         lw = np.log(np.maximum(w, _MIN_WEIGHT))
-        r_obs, ll_obs = _posterior(lw + _log_pdf(x, kk, lam))
-        resp = r_obs.sum(axis=0)
-        mass = r_obs.T @ x
+        if lo is None:
+            r_obs, ll_obs = _posterior(lw + _log_pdf(x, kk, lam), nx)
+            mass = (r_obs * nx[:, None]).T @ x
+        else:
+            r_obs, ll_obs = _posterior(lw + _log_interval(lo, x, kk, lam), nx)
+            mass = nx @ (r_obs * _interval_mean(lo, x, kk, lam))
+        resp = nx @ r_obs
         ll = ll_obs
         if c.size:
-            r_cen, ll_cen = _posterior(lw + _log_sf(c, kk, lam))
-            resp = resp + r_cen.sum(axis=0)
-            mass = mass + (r_cen * _tail_mean(c, kk, lam)).sum(axis=0)
+            r_cen, ll_cen = _posterior(lw + _log_sf(c, kk, lam), nc)
+            resp = resp + nc @ r_cen
+            mass = mass + nc @ (r_cen * _tail_mean(c, kk, lam))
             ll += ll_cen
         if trace and abs(ll - trace[-1]) <= tol * (1.0 + abs(trace[-1])):
             trace.append(ll)

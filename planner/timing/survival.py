@@ -24,7 +24,8 @@ scenario loader, the compiler and the world's sampler all understand), and
 Contract with ``comity fit`` and the population bench (see the issue-12 notes): the
 names ``DelaySample``, ``DelayFit`` (``family, params, loglik, aic, heldout_loglik, n,
 n_censored, km_distance, delay_spec()``), ``kaplan_meier``, ``fit_candidates``,
-``fit_delay`` and ``InsufficientData`` are as agreed. Extensions: ``DelayFit`` also has
+``fit_delay`` and ``InsufficientData`` are as agreed. Extensions: ``DelaySample`` has an
+optional ``resolution`` (default 0: exact times); ``DelayFit`` also has
 ``mean``, ``mean_ci``, ``n_params`` and ``delay()``, ``sf()``, ``describe()``,
 ``report()``; ``fit_candidates`` and ``fit_delay`` also take ``select``,
 ``holdout``, ``max_phases`` and ``max_branches``. One difference from the first sketch
@@ -37,8 +38,12 @@ by the delta method, so the interval is positive); for the empirical curve it is
 Greenwood's variance of the Kaplan–Meier mean. ``None`` where the Hessian is not
 positive definite (a fit on the edge of its parameter space).
 
-Zero durations (an event that fired the tick it was enabled) have no log-density under
-the continuous families; they are moved up to half the smallest positive duration.
+Delays read from logs are known to the tick: give ``DelaySample(..., resolution=1 /
+tick_hz)`` and an observed duration ``d`` enters every likelihood (and the EM) as the
+interval ``(d - r, d]`` (the world fires an event on the first tick at or after its
+delay), which removes the ``r / 2`` bias of reading ``d`` as exact. Zero durations
+without a resolution have no log-density under the continuous families; they are moved
+up to half the smallest positive duration.
 """
 
 from __future__ import annotations
@@ -107,14 +112,22 @@ class DelaySample:
         durations: seconds from enabled to fired (or to censoring), finite and ``>= 0``.
         observed: ``True`` where the event fired, ``False`` where the duration is
             right-censored (the delay is longer than recorded).
+        resolution: the clock's resolution in seconds, ``0`` (the default) for exact
+            times. With ``r > 0`` (delays read from logs in ticks, ``r = 1 / tick_hz``:
+            the world fires an event on the first tick at or after its delay), an
+            observed duration ``d`` says the delay lay in ``(d - r, d]`` and enters the
+            likelihood as ``log(S(d - r) - S(d))``; a censored one still says ``> d``.
+            Without it, such data fit a delay about ``r / 2`` too long.
 
     Raises:
-        ValueError: if the arrays are not one-dimensional and of one length, or a
-            duration is negative or not finite (the message names the index).
+        ValueError: if the arrays are not one-dimensional and of one length, a
+            duration is negative or not finite (the message names the index), or the
+            resolution is negative or not finite.
     """
 
     durations: np.ndarray
     observed: np.ndarray
+    resolution: float = 0.0
 
     def __post_init__(self) -> None:
         d = np.asarray(self.durations, dtype=np.float64)
@@ -131,8 +144,12 @@ class DelaySample:
         if bad.size:
             i = int(bad[0])
             raise ValueError(f"DelaySample: durations[{i}] = {float(d[i])!r} must be a finite number of seconds >= 0")
+        r = self.resolution
+        if isinstance(r, bool) or not isinstance(r, int | float | np.floating) or not (0.0 <= float(r) < math.inf):
+            raise ValueError(f"DelaySample: resolution must be a finite number of seconds >= 0, got {r!r}")
         object.__setattr__(self, "durations", d)
         object.__setattr__(self, "observed", o)
+        object.__setattr__(self, "resolution", float(r))
 
     @property
     def n(self) -> int:
@@ -154,12 +171,21 @@ class DelaySample:
         d = self.durations
         positive = d[d > 0.0]
         floor = 0.5 * float(positive.min()) if positive.size else 1e-9
+        if self.resolution > 0.0:
+            floor = min(floor, 0.5 * self.resolution)
         x = np.maximum(d[self.observed], floor)
         return x, d[~self.observed]
 
+    def lower(self) -> np.ndarray | None:
+        """Lower bounds ``max(d - resolution, 0)`` of the observed delays of :meth:`split`, or ``None``."""
+        if self.resolution <= 0.0:
+            return None
+        x, _ = self.split()
+        return np.maximum(x - self.resolution, 0.0)
+
     def subset(self, index: np.ndarray) -> DelaySample:
         """The sample restricted to ``index`` (an index array or a boolean mask)."""
-        return DelaySample(self.durations[index], self.observed[index])
+        return DelaySample(self.durations[index], self.observed[index], self.resolution)
 
 
 # --------------------------------------------------------------------------- Kaplan–Meier
@@ -359,7 +385,8 @@ def km_distance(sample: DelaySample, sf: Any) -> float:
 
     Both curves are compared at every event time, with the Kaplan–Meier value just
     before and just after its step (the supremum of a step function against a
-    continuous one is reached there).
+    continuous one is reached there). With a resolution ``r``, the value before the step
+    at ``t_i`` is compared with ``S(t_i - r)``.
 
     Args:
         sample: the delays.
@@ -373,7 +400,10 @@ def km_distance(sample: DelaySample, sf: Any) -> float:
         return 0.0
     s = np.asarray(sf(times), dtype=np.float64)
     before = np.concatenate([[1.0], surv[:-1]])
-    return float(max(np.max(np.abs(surv - s)), np.max(np.abs(before - s))))
+    # with a resolution r, the step at t_i stands for delays in (t_i - r, t_i]: the value
+    # before it is compared at t_i - r (between ticks the curve is not observed)
+    edge = s if sample.resolution <= 0.0 else np.asarray(sf(np.maximum(times - sample.resolution, 0.0)))
+    return float(max(np.max(np.abs(surv - s)), np.max(np.abs(before - edge))))
 
 
 # --------------------------------------------------------------------------- fitting
@@ -406,11 +436,12 @@ def _fit_raw(
     min_phases: int = 1,
 ) -> _Raw | None:
     x, c = sample.split()
+    lo = sample.lower()
     if family == "empirical":
         times, surv = kaplan_meier(
             DelaySample(np.concatenate([x, c]), np.r_[np.ones(x.size, bool), np.zeros(c.size, bool)])
         )
-        curve = fit_empirical(times, surv, _tail_mean(sample))
+        curve = fit_empirical(times, surv, _tail_mean(sample), sample.resolution)
         count = int(min(max(sample.n_observed, 10), _EMPIRICAL_POINTS))
         params: dict[str, float | list[float]] = {
             "samples": [float(v) for v in curve.quantiles(count)],
@@ -419,13 +450,19 @@ def _fit_raw(
             "tail_mean": curve.tail_mean,
         }
         steps = int(times.size) + (1 if curve.surv[-1] > 0 else 0)
-        return _Raw(family, params, curve.loglik(x, c), steps, curve.mean(), None, curve)
+        return _Raw(family, params, curve.loglik(x, c, lo), steps, curve.mean(), None, curve)
     if family == "phase_type":
         if structure is not None:
-            fits = fit_structure(x, c, structure)
+            fits = fit_structure(x, c, structure, lo)
         else:
             fits = fit_phase_type(
-                x, c, max_phases=max_phases, max_branches=max_branches, min_phases=min_phases, score=structure_score
+                x,
+                c,
+                max_phases=max_phases,
+                max_branches=max_branches,
+                min_phases=min_phases,
+                score=structure_score,
+                lower=lo,
             )
         fam = fits.family
         return _Raw(
@@ -440,7 +477,7 @@ def _fit_raw(
         )
     if family not in PARAMETRIC:
         raise ValueError(f"unknown family {family!r}; expected one of {', '.join(FAMILIES)}")
-    fit = fit_family(PARAMETRIC[family], x, c)
+    fit = fit_family(PARAMETRIC[family], x, c, lo)
     if fit is None:
         return None
     return _Raw(family, fit.family.params(fit.theta), fit.loglik, fit.n_params, fit.family.mean(fit.theta), fit, None)
@@ -448,10 +485,11 @@ def _fit_raw(
 
 def _heldout(raw: _Raw, test: DelaySample) -> float:
     x, c = test.split()
+    lo = test.lower()
     if raw.curve is not None:
-        return raw.curve.loglik(x, c)
+        return raw.curve.loglik(x, c, lo)
     assert raw.fit is not None
-    return raw.fit.family.loglik(raw.fit.theta, x, c)
+    return raw.fit.family.loglik(raw.fit.theta, x, c, lo)
 
 
 def _hessian(f: Any, theta: np.ndarray) -> np.ndarray:
@@ -482,9 +520,10 @@ def _mean_ci(raw: _Raw, sample: DelaySample) -> tuple[float, float] | None:
     assert raw.fit is not None
     fam, theta = raw.fit.family, raw.fit.theta
     x, c = sample.split()
+    lo = sample.lower()
 
     def nll(th: np.ndarray) -> float:
-        return -fam.loglik(th, x, c)
+        return -fam.loglik(th, x, c, lo)
 
     H = _hessian(nll, theta)
     if not np.all(np.isfinite(H)):
@@ -588,11 +627,12 @@ def fit_candidates(
         if split is not None:
             train, test = split
             tx, tc = test.split()
+            tlo = test.lower()
             score = None
             if family == "phase_type" and select == "heldout":
 
-                def score(fit: FamilyFit, tx: np.ndarray = tx, tc: np.ndarray = tc) -> float:
-                    return fit.family.loglik(fit.theta, tx, tc)
+                def score(fit: FamilyFit, tx: np.ndarray = tx, tc: np.ndarray = tc, tlo: Any = tlo) -> float:
+                    return fit.family.loglik(fit.theta, tx, tc, tlo)
 
             raw_train = _fit_raw(family, train, structure_score=score, **opts)
             if raw_train is not None:

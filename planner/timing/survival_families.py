@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, special, stats
 
-from planner.timing.ph_em import censored_loglik, em_erlang_mixture, structures
+from planner.timing.ph_em import censored_loglik, compress, em_erlang_mixture, structures
 
 __all__ = [
     "FAMILIES",
@@ -49,7 +49,7 @@ class Family:
         start: ``(observed, censored) -> theta0``, a starting point.
         mean: ``theta -> E[X]`` in seconds.
         params: ``theta -> {name: value}`` (the DelayFit's ``params``).
-        total: ``(theta, observed, censored) -> log-likelihood`` where the family has a
+        total: ``(theta, observed, censored, lower) -> log-likelihood`` where the family has a
             more robust one than summing ``logpdf`` and ``logsf``, else ``None``.
     """
 
@@ -59,21 +59,42 @@ class Family:
     start: Callable[[np.ndarray, np.ndarray], np.ndarray]
     mean: Callable[[np.ndarray], float]
     params: Callable[[np.ndarray], dict[str, float | list[float]]]
-    total: Callable[[np.ndarray, np.ndarray, np.ndarray], float] | None = None
+    total: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None], float] | None = None
 
-    def loglik(self, theta: np.ndarray, observed: np.ndarray, censored: np.ndarray) -> float:
-        """The censored log-likelihood at ``theta`` (``-inf`` where it is not finite)."""
+    def loglik(
+        self, theta: np.ndarray, observed: np.ndarray, censored: np.ndarray, lower: np.ndarray | None = None
+    ) -> float:
+        """The censored log-likelihood at ``theta`` (``-inf`` where it is not finite).
+
+        With ``lower``, observed delay ``i`` is only known to lie in ``(lower[i], observed[i]]``
+        and contributes ``log(S(lower) - S(observed))`` instead of ``log f(observed)``.
+        """
         try:
             with np.errstate(all="ignore"):
                 if self.total is not None:
-                    total = self.total(theta, observed, censored)
+                    total = self.total(theta, observed, censored, lower)
                 else:
-                    total = float(np.sum(self.logpdf(observed, theta))) if observed.size else 0.0
+                    total = 0.0
+                    if observed.size:
+                        x, lo, nx = compress(observed, lower)
+                        dens = self.logpdf(x, theta) if lo is None else self._log_interval(theta, lo, x)
+                        total = float(nx @ dens)
                     if censored.size:
-                        total += float(np.sum(self.logsf(censored, theta)))
+                        c, _, nc = compress(censored)
+                        total += float(nc @ self.logsf(c, theta))
         except (OverflowError, ValueError, ZeroDivisionError):  # parameters far outside the data's range
             return -math.inf
         return total if math.isfinite(total) else -math.inf
+
+    def _log_interval(self, theta: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``log(S(a) - S(b))``, or ``log f(mid) + log(b - a)`` where the difference underflows."""
+        la, lb = self.logsf(a, theta), self.logsf(b, theta)
+        out = la + np.log1p(-np.exp(lb - la))
+        narrow = ~np.isfinite(out)
+        if np.any(narrow):
+            mid = 0.5 * (a + b)
+            out = np.where(narrow, self.logpdf(mid, theta) + np.log(np.maximum(b - a, 1e-300)), out)
+        return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -202,7 +223,9 @@ PARAMETRIC: dict[str, Family] = {
 }
 
 
-def fit_family(family: Family, observed: np.ndarray, censored: np.ndarray) -> FamilyFit | None:
+def fit_family(
+    family: Family, observed: np.ndarray, censored: np.ndarray, lower: np.ndarray | None = None
+) -> FamilyFit | None:
     """Maximise a parametric family's censored log-likelihood.
 
     The exponential is closed-form (mean = total time / number observed); the others
@@ -213,18 +236,19 @@ def fit_family(family: Family, observed: np.ndarray, censored: np.ndarray) -> Fa
         family: one of :data:`PARAMETRIC`.
         observed: observed delays (seconds, ``> 0``).
         censored: censoring times (seconds, ``>= 0``).
+        lower: lower bounds of interval-observed delays (see :meth:`Family.loglik`), or ``None``.
 
     Returns:
         The fit, or ``None`` if the likelihood has no finite maximum (for example all
         observed delays equal, where a two-parameter family degenerates).
     """
     theta0 = family.start(observed, censored)
-    if family.name == "exponential":
+    if family.name == "exponential" and lower is None:
         ll = family.loglik(theta0, observed, censored)
         return FamilyFit(family, theta0, ll, 1) if math.isfinite(ll) else None
 
     def nll(th: np.ndarray) -> float:
-        ll = family.loglik(th, observed, censored)
+        ll = family.loglik(th, observed, censored, lower)
         return -ll if math.isfinite(ll) else 1e300
 
     best = optimize.minimize(
@@ -234,7 +258,7 @@ def fit_family(family: Family, observed: np.ndarray, censored: np.ndarray) -> Fa
         nll, best.x, method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 4000}
     )
     theta = np.asarray(best.x, dtype=np.float64)
-    ll = family.loglik(theta, observed, censored)
+    ll = family.loglik(theta, observed, censored, lower)
     if not math.isfinite(ll) or np.any(np.abs(theta) > 50.0):
         return None
     try:
@@ -284,9 +308,9 @@ def phase_type_family(k: tuple[int, ...]) -> Family:
     def start(x: np.ndarray, c: np.ndarray) -> np.ndarray:  # pragma: no cover - EM supplies theta
         raise NotImplementedError
 
-    def total(th: np.ndarray, observed: np.ndarray, censored: np.ndarray) -> float:
+    def total(th: np.ndarray, observed: np.ndarray, censored: np.ndarray, lower: np.ndarray | None) -> float:
         w, lam = split(th)
-        return censored_loglik(observed, censored, kk, w, lam)  # log domain: safe in far tails
+        return censored_loglik(observed, censored, kk, w, lam, lower)  # log domain: safe in far tails
 
     return Family("phase_type", logpdf, logsf, start, mean, params, total)
 
@@ -296,7 +320,9 @@ def _theta_of(fit_w: tuple[float, ...], fit_rates: tuple[float, ...]) -> np.ndar
     return np.concatenate([np.log(w[1:] / w[0]), np.log(np.asarray(fit_rates))])
 
 
-def fit_structure(observed: np.ndarray, censored: np.ndarray, k: tuple[int, ...]) -> FamilyFit:
+def fit_structure(
+    observed: np.ndarray, censored: np.ndarray, k: tuple[int, ...], lower: np.ndarray | None = None
+) -> FamilyFit:
     """The Erlang mixture of structure ``k`` fitted by EM.
 
     ``n_params = 3 M - 1`` for ``M`` branches: ``M - 1`` weights, ``M`` rates and the
@@ -305,7 +331,7 @@ def fit_structure(observed: np.ndarray, censored: np.ndarray, k: tuple[int, ...]
     keeps the search over structures from beating the nested exponential on
     exponential data by chance.
     """
-    em = em_erlang_mixture(observed, censored, k, max_iter=300, tol=1e-8)
+    em = em_erlang_mixture(observed, censored, k, max_iter=300, tol=1e-8, lower=lower)
     return FamilyFit(phase_type_family(k), _theta_of(em.weights, em.rates), em.loglik, 3 * len(k) - 1)
 
 
@@ -317,6 +343,7 @@ def fit_phase_type(
     max_branches: int = 2,
     min_phases: int = 1,
     score: Callable[[FamilyFit], float] | None = None,
+    lower: np.ndarray | None = None,
 ) -> FamilyFit:
     """Fit Erlang mixtures by EM for every structure and keep the best by ``score``.
 
@@ -328,6 +355,7 @@ def fit_phase_type(
         min_phases: the fewest phases (2 leaves out the single exponential phase, when
             the exponential family is a candidate of its own).
         score: higher is better; by default minus AIC, ``2 * loglik - 2 * n_params``.
+        lower: lower bounds of interval-observed delays, or ``None``.
 
     Returns:
         The best structure's fit (``n_params = 3 M - 1``, see :func:`fit_structure`).
@@ -337,7 +365,7 @@ def fit_phase_type(
     for k in structures(max_phases, max_branches):
         if sum(k) < min_phases:
             continue
-        fit = fit_structure(observed, censored, k)
+        fit = fit_structure(observed, censored, k, lower)
         if not math.isfinite(fit.loglik):
             continue
         s = score(fit) if score is not None else 2.0 * fit.loglik - 2.0 * fit.n_params
@@ -398,24 +426,43 @@ class EmpiricalCurve:
             tail = self.times[-1] + self.tail_mean * np.log(end / np.maximum(target, 1e-300))
         return np.where(target >= end, inside, tail)
 
-    def loglik(self, observed: np.ndarray, censored: np.ndarray) -> float:
-        """The censored log-likelihood of a sample under the curve."""
+    def loglik(self, observed: np.ndarray, censored: np.ndarray, lower: np.ndarray | None = None) -> float:
+        """The censored log-likelihood of a sample under the curve (``lower``: see :meth:`Family.loglik`)."""
         with np.errstate(divide="ignore"):
-            total = float(np.sum(self.logpdf(observed))) + float(np.sum(np.log(self.sf(censored))))
+            if lower is None:
+                obs = float(np.sum(self.logpdf(observed)))
+            else:
+                obs = float(np.sum(np.log(np.clip(self.sf(lower) - self.sf(observed), 0.0, None))))
+            total = obs + float(np.sum(np.log(self.sf(censored))))
         return total if math.isfinite(total) else -math.inf
 
 
-def fit_empirical(km_times: np.ndarray, km_surv: np.ndarray, tail_mean: float) -> EmpiricalCurve:
+def fit_empirical(
+    km_times: np.ndarray, km_surv: np.ndarray, tail_mean: float, resolution: float = 0.0
+) -> EmpiricalCurve:
     """The :class:`EmpiricalCurve` of a Kaplan–Meier curve (event times and survival after each).
 
-    The KM jump at ``t_i`` is spread evenly over the window between the midpoints to its
-    neighbours (the first window as wide on the left as on the right, from 0 at the
-    least; the last as wide on the right as on the left), so the curve keeps the KM
-    curve's mean where the event times are evenly spaced (delays logged at tick
-    resolution) instead of moving every jump half a gap earlier.
+    Without a ``resolution``, the KM jump at ``t_i`` is spread evenly over the window
+    between the midpoints to its neighbours (the first window as wide on the left as on
+    the right, from 0 at the least; the last as wide on the right as on the left), so the
+    curve keeps the KM curve's mean instead of moving every jump half a gap earlier.
+    With a ``resolution`` ``r > 0`` (delays logged to the tick: the delay behind an event
+    time ``t_i`` lies in ``(t_i - r, t_i]``), the jump is spread over that window.
     """
     t = np.asarray(km_times, dtype=np.float64)
     sv = np.asarray(km_surv, dtype=np.float64)
+    if resolution > 0.0:
+        xs, ys = [0.0], [1.0]
+        prev = 1.0
+        for ti, si in zip(t, sv, strict=True):
+            start = max(float(ti) - resolution, xs[-1])
+            if start > xs[-1] + 1e-12 * max(1.0, float(ti)):
+                xs.append(start)
+                ys.append(prev)
+            xs.append(max(float(ti), xs[-1] + 1e-12))
+            ys.append(float(si))
+            prev = float(si)
+        return EmpiricalCurve(np.array(xs), np.array(ys), max(float(tail_mean), 1e-12))
     if t.size == 1:
         half = 0.5 * max(float(t[0]), 1e-12)
         knots = np.array([t[0] - half, t[0] + half])

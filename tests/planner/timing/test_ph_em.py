@@ -78,3 +78,24 @@ def test_em_rejects_bad_input():
         em_erlang_mixture(np.array([0.0, 1.0]), np.empty(0), (1,))
     with pytest.raises(ValueError, match="stage counts"):
         em_erlang_mixture(np.array([1.0]), np.empty(0), ())
+
+
+def test_interval_observed_delays_keep_the_likelihood_monotone_and_the_mean_right():
+    true = ErlangMixture([0.3, 0.7], [1, 4], [1.0, 6.0])
+    rng = np.random.default_rng(12)
+    x = true.sample(rng, 3000)
+    upper = np.maximum(1.0, np.ceil(x))  # logged to the second
+    fit = em_erlang_mixture(upper, np.empty(0), (1, 4), lower=upper - 1.0, tol=0.0, max_iter=200)
+    trace = np.array(fit.trace)
+    assert np.all(np.diff(trace) >= -1e-9 * np.abs(trace[:-1]))
+    se = math.sqrt(true.var() / x.size)
+    assert abs(fit.mean - true.mean()) < 4 * se
+    blind = em_erlang_mixture(upper, np.empty(0), (1, 4))
+    assert blind.mean - true.mean() > 0.3  # about half a second too long
+
+
+def test_compress_counts_distinct_pairs():
+    from planner.timing.ph_em import compress
+
+    v, lo, n = compress(np.array([2.0, 1.0, 2.0, 2.0]), np.array([1.0, 0.0, 1.0, 1.5]))
+    assert v.tolist() == [1.0, 2.0, 2.0] and lo.tolist() == [0.0, 1.0, 1.5] and n.tolist() == [1, 2, 1]

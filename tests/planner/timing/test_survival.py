@@ -279,3 +279,40 @@ def test_few_heavily_censored_delays_give_a_wide_interval():
     s = DelaySample(np.arange(1.0, 21.0), np.array([True] * 5 + [False] * 15))
     fit = fit_delay(s, families=["exponential", "weibull", "gamma"])
     assert fit.mean_ci is not None and fit.mean_ci[1] / fit.mean_ci[0] > 4.0
+
+
+def ticked(delay: Delay, n: int, censor_mean: float, hz: float, seed: int) -> DelaySample:
+    """Delays as the world logs them: fired on tick ``max(1, ceil(x hz))``, censored at a whole tick."""
+    rng = np.random.default_rng(seed)
+    x = delay.sample(rng, n)
+    fire = np.maximum(1.0, np.ceil(x * hz - 1e-9))
+    end = np.floor(rng.exponential(censor_mean, n) * hz)
+    observed = fire <= end
+    return DelaySample(np.where(observed, fire, end) / hz, observed, resolution=1.0 / hz)
+
+
+@pytest.mark.parametrize("family", ["lognormal", "phase_type", "empirical"])
+def test_a_resolution_removes_the_half_tick_bias_of_delays_logged_in_ticks(family):
+    delay = LogNormal.from_mean_cv(3.0, 0.6)
+    s = ticked(delay, 3000, 6.0, hz=1.0, seed=31)
+    tol = mean_tolerance(delay, s)
+    exact = fit_delay(s, families=[family])
+    blind = fit_delay(DelaySample(s.durations, s.observed), families=[family])
+    assert abs(exact.mean - delay.mean()) < tol
+    assert blind.mean - delay.mean() > tol  # read as exact times, a tick of 1 s adds about half a second
+    assert exact.km_distance < Z_KM / math.sqrt(s.n_observed)
+
+
+def test_model_choice_on_tick_data_picks_the_true_family_on_a_clear_case():
+    delay = Weibull(3.0, 4.0)
+    for seed in (0, 1):
+        s = ticked(delay, 2000, 8.0, hz=4.0, seed=seed)
+        fit = fit_delay(s)
+        assert fit.family == "weibull"
+        assert abs(fit.mean - delay.mean()) < mean_tolerance(delay, s)
+
+
+def test_a_bad_resolution_is_rejected():
+    with pytest.raises(ValueError, match="resolution"):
+        DelaySample([1.0], [True], resolution=-0.25)
+    assert DelaySample([1.0, 2.0], [True, False], 0.25).subset(np.array([1])).resolution == 0.25
