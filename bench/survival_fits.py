@@ -1,7 +1,7 @@
 """Benchmark: fitting delays from right-censored samples, known truth against the fit.
 
     .venv/bin/python bench/survival_fits.py [--n 30 100 300 1000] [--censoring 0.2 0.5]
-        [--select aic|heldout] [--seed 1] [--json] [--out out/survival_fits.png]
+        [--select aic|heldout] [--seed 1] [--tick-hz HZ] [--json] [--out out/survival_fits.png]
 
 For each true delay (exponential, lognormal, gamma, Weibull, an Erlang mixture), sample
 size ``n`` and censored fraction (independent exponential censoring times whose mean is
@@ -12,6 +12,11 @@ interval, the naive mean (every censored duration read as a delay), the KM dista
 of the fit and the seconds the fit took. Writes a PNG of the Kaplan–Meier curves against
 the fits (one panel per true delay at the largest ``n`` and censoring) and, with
 ``--json``, the rows as JSON on stdout instead of the table.
+
+With ``--tick-hz HZ`` the delays are logged as the world logs them (an event fires on
+tick ``max(1, ceil(x HZ))``, an episode ends on a whole tick) and fitted with
+``DelaySample(resolution=1/HZ)``; the ``blind mean`` column is the same fit reading the
+tick durations as exact times.
 """
 
 from __future__ import annotations
@@ -54,11 +59,16 @@ def censor_mean_for(delay: Delay, fraction: float) -> float:
     return math.exp(0.5 * (lo + hi))
 
 
-def draw(delay: Delay, n: int, censor_mean: float, rng: np.random.Generator) -> DelaySample:
-    """``n`` delays right-censored by exponential times of mean ``censor_mean``."""
+def draw(delay: Delay, n: int, censor_mean: float, rng: np.random.Generator, tick_hz: float = 0.0) -> DelaySample:
+    """``n`` delays right-censored by exponential times of mean ``censor_mean`` (logged in ticks if ``tick_hz``)."""
     x = delay.sample(rng, n)
     c = rng.exponential(censor_mean, n)
-    return DelaySample(np.minimum(x, c), x <= c)
+    if tick_hz <= 0.0:
+        return DelaySample(np.minimum(x, c), x <= c)
+    fire = np.maximum(1.0, np.ceil(x * tick_hz - 1e-9))
+    end = np.floor(c * tick_hz)
+    observed = fire <= end
+    return DelaySample(np.where(observed, fire, end) / tick_hz, observed, resolution=1.0 / tick_hz)
 
 
 def _row(
@@ -116,11 +126,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--censoring", type=float, nargs="+", default=[0.2, 0.5], help="censored fractions")
     ap.add_argument("--select", choices=["aic", "heldout"], default="aic", help="model choice (default aic)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the samples and the held-out split")
+    ap.add_argument("--tick-hz", type=float, default=0.0, help="log the delays in ticks of this rate (default: exact)")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead of a table")
     ap.add_argument("--out", type=Path, default=Path("out/survival_fits.png"), help="where to write the plot")
     args = ap.parse_args(argv)
-    if any(n < 2 for n in args.n) or any(not 0.0 <= f < 0.95 for f in args.censoring):
-        print("survival_fits: error: --n must be >= 2 and --censoring in [0, 0.95)", file=sys.stderr)
+    if any(n < 2 for n in args.n) or any(not 0.0 <= f < 0.95 for f in args.censoring) or args.tick_hz < 0:
+        print("survival_fits: error: --n must be >= 2, --censoring in [0, 0.95) and --tick-hz >= 0", file=sys.stderr)
         return 2
     rng = np.random.default_rng(args.seed)
     rows: list[dict] = []
@@ -130,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         for frac in args.censoring:
             m = censor_mean_for(delay, frac) if frac > 0 else math.inf
             for n in args.n:
-                sample = draw(delay, n, m, rng)
+                sample = draw(delay, n, m, rng, args.tick_hz)
                 naive = float(sample.durations.mean())
                 t0 = time.perf_counter()
                 fit, err = None, ""
@@ -139,6 +150,9 @@ def main(argv: list[str] | None = None) -> int:
                 except ValueError as e:  # InsufficientData included
                     err = str(e)
                 rows.append(_row(name, delay, sample, fit, naive, time.perf_counter() - t0, err))
+                if fit is not None and args.tick_hz > 0:
+                    blind = fit_delay(DelaySample(sample.durations, sample.observed), families=[fit.family])
+                    rows[-1]["blind_mean"] = blind.mean
                 if fit is not None and n == max(args.n) and frac == max(args.censoring):
                     panels.append((name, delay, sample, fit))
         print(f"fitted {name}", file=sys.stderr)
@@ -149,18 +163,23 @@ def main(argv: list[str] | None = None) -> int:
         json.dump(rows, sys.stdout, indent=1)
         print()
         return 0
-    print(f"Delay fits from right-censored samples (select={args.select}, seed {args.seed})\n")
-    print("| truth | n | censored | true mean | family | fit mean (95% CI) | naive mean | KM dist | s |")
-    print("|---|---:|---:|---:|---|---|---:|---:|---:|")
+    ticks = f", logged at {args.tick_hz:g} Hz" if args.tick_hz > 0 else ""
+    print(f"Delay fits from right-censored samples (select={args.select}, seed {args.seed}{ticks})\n")
+    blind_head = " blind mean |" if args.tick_hz > 0 else ""
+    print(f"| truth | n | censored | true mean | family | fit mean (95% CI) | naive mean |{blind_head} KM dist | s |")
+    print("|---|---:|---:|---:|---|---|---:|" + ("---:|" if args.tick_hz > 0 else "") + "---:|---:|")
     for r in rows:
         if r["error"]:
             fit_col, fam, km = f"({r['error'][:40]}...)", "-", "-"
         else:
             ci = f" ({r['mean_ci'][0]:.2f}-{r['mean_ci'][1]:.2f})" if r["mean_ci"] else ""
             fit_col, fam, km = f"{r['fit_mean']:.2f}{ci}", r["family"], f"{r['km_distance']:.3f}"
+        blind = ""
+        if args.tick_hz > 0:
+            blind = f" {r['blind_mean']:.2f} |" if "blind_mean" in r else " - |"
         print(
             f"| {r['truth']} | {r['n']} | {r['censored']:.0%} | {r['true_mean']:.2f} | {fam} | {fit_col} | "
-            f"{r['naive_mean']:.2f} | {km} | {r['seconds']:.2f} |"
+            f"{r['naive_mean']:.2f} |{blind} {km} | {r['seconds']:.2f} |"
         )
     inside = [r for r in rows if r["mean_ci"] and r["mean_ci"][0] < r["true_mean"] < r["mean_ci"][1]]
     right = [r for r in rows if r["family"] == r["truth"]]

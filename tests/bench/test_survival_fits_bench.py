@@ -27,3 +27,10 @@ def test_the_bench_prints_one_row_per_truth_and_writes_the_plot(tmp_path, capsys
         assert r["family"] is not None and 0.0 <= r["km_distance"] <= 1.0
         assert r["naive_mean"] < r["fit_mean"] * 1.5
     assert png.stat().st_size > 10_000
+
+
+def test_the_bench_logs_delays_in_ticks_when_asked(capsys, tmp_path):
+    assert main(["--n", "60", "--censoring", "0.3", "--tick-hz", "2", "--out", str(tmp_path / "t.png")]) == 0
+    out = capsys.readouterr().out
+    assert "logged at 2 Hz" in out and "blind mean" in out
+    assert out.count("\n| ") == 1 + len(TRUTHS)  # the header and a row per truth
