@@ -10,7 +10,8 @@ disabled first). This module answers, with nothing but numpy and scipy:
   censored log-likelihood ``sum log f(observed) + sum log S(censored)``: ``exponential``,
   ``lognormal``, ``gamma``, ``weibull``, ``phase_type`` (an Erlang mixture fitted by EM,
   its structure chosen by the same criterion, :mod:`planner.timing.ph_em`) and
-  ``empirical`` (the Kaplan–Meier curve itself, linear between event times); each
+  ``empirical`` (the Kaplan–Meier curve, each step spread over a window around its
+  event time); each
   :class:`DelayFit` carries its log-likelihood, AIC, held-out log-likelihood (on a seeded
   split), its Kaplan–Meier distance and a 95 % interval on its mean;
 * :func:`fit_delay` — the best of them by AIC or held-out log-likelihood, or
