@@ -34,6 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
+from planner.core.pomdp import POMDP
+from planner.pogsmdp.compile import Compiled
+
 __all__ = ["MostLikelyIntent", "main"]
 
 
@@ -64,11 +67,9 @@ class MostLikelyIntent:
         return int(self.actions(belief[None, :])[0])
 
 
-def _conditioned(pomdp, variable: str, value: str):
-    meta = pomdp.meta
-    v = list(meta["variables"]).index(variable)
-    i = list(meta["values"][v]).index(value)
-    b = pomdp.initial * (meta["state_values"][:, v] == i)
+def _conditioned(compiled: Compiled, variable: str, value: str) -> POMDP:
+    pomdp = compiled.pomdp
+    b = pomdp.initial * compiled.states.states_where(variable, value)
     return dataclasses.replace(pomdp, initial=b / b.sum())
 
 
@@ -121,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     for noise in [float(x) for x in args.noise.split(",")]:
         sc = load_scenario("elevator", {"noise": str(noise), **extra}, with_world=False)
         p_exit = float(sc.parameters["p_exit"])
-        world = compile_model(sc.model, time_model="phase", intent="hidden", max_phases=None).pomdp
+        world = compile_model(sc.model, time_model="phase", intent="hidden", max_phases=None)
         worlds = {case: _conditioned(world, "intent", case) for case in ("exit", "stay")}
         for kind in ("pogsmdp", "pomdp", "mdp"):
             t0 = time.perf_counter()

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from npc_agent.controller import Plan, PlanOptions, PolicyController  # noqa: E402
 from planner.core.policy import AlphaVectorPolicy  # noqa: E402
-from planner.pogsmdp.compile import Compiled, compile_model  # noqa: E402
+from planner.pogsmdp.compile import Compiled, StateSpace, compile_model  # noqa: E402
 from scenarios.loader import load_scenario  # noqa: E402
 
 __all__ = ["main", "time_decisions"]
@@ -67,7 +67,7 @@ def time_decisions(compiled: Compiled, K: int, n: int, seed: int = 0) -> dict[st
         t2 = time.perf_counter()
         ups[i] = t1 - t0
         chs[i] = t2 - t1
-        if P.meta.get("terminal") is not None and P.meta["terminal"][s]:
+        if compiled.states.terminal[s]:
             b = P.initial.copy()
             s = int(rng.choice(P.n_states, p=b))
     both = ups + chs
@@ -82,7 +82,20 @@ def time_decisions(compiled: Compiled, K: int, n: int, seed: int = 0) -> dict[st
 def _random(S: int) -> Compiled:
     from simulate import random_sparse_model  # bench/simulate.py
 
-    return Compiled(pomdp=random_sparse_model(S), report={"states": S})
+    # no POGSMDP behind it: one variable whose value is the state, no clocks, nothing terminal
+    states = StateSpace(
+        variables=("state",),
+        values=(tuple(str(i) for i in range(S)),),
+        hidden=(),
+        state_values=np.arange(S, dtype=np.int64)[:, None],
+        clocks=(),
+        state_clocks=np.zeros((S, 0), dtype=np.int64),
+        terminal=np.zeros(S, dtype=bool),
+        time_model="phase",
+        intent="hidden",
+        dt=1.0,
+    )
+    return Compiled(pomdp=random_sparse_model(S), states=states, report={"states": S})
 
 
 def main(argv: list[str] | None = None) -> int:

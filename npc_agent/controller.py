@@ -275,12 +275,12 @@ def _solve(
 
 
 def _hidden_index(compiled: Compiled) -> dict[str, tuple[np.ndarray, ...]]:
-    meta = compiled.pomdp.meta
+    st = compiled.states
     out: dict[str, tuple[np.ndarray, ...]] = {}
-    for name in meta.get("hidden", []):
-        v = list(meta["variables"]).index(name)
-        col = meta["state_values"][:, v]
-        out[name] = tuple(np.flatnonzero(col == i) for i in range(len(meta["values"][v])))
+    for name in st.hidden:
+        v = st.variable_index(name)
+        col = st.state_values[:, v]
+        out[name] = tuple(np.flatnonzero(col == i) for i in range(len(st.values[v])))
     return out
 
 
@@ -291,7 +291,7 @@ def _active(compiled: Compiled) -> np.ndarray | None:
     model = compiled.model
     if model is None:
         return None
-    x = compiled.pomdp.meta["state_values"]
+    x = compiled.states.state_values
     S = x.shape[0]
     out = np.ones((len(model.actions), S), dtype=bool)
     for i, act in enumerate(model.actions):
@@ -341,7 +341,7 @@ def _self_progress(compiled: Compiled) -> tuple[np.ndarray | None, int | None]:
     )
     if not events or advance is None:
         return None, None
-    x = compiled.pomdp.meta["state_values"]
+    x = compiled.states.state_values
     on = np.zeros(x.shape[0], dtype=bool)
     for e in events:
         on |= np.asarray(evaluate(e.enabled, x), dtype=bool)

@@ -43,7 +43,10 @@ from planner.timing.phase_type import DiscretePH
 __all__ = [
     "Compiled",
     "INTENTS",
+    "Intent",
+    "StateSpace",
     "TIME_MODELS",
+    "TimeModel",
     "agent_rewards",
     "compile_model",
     "event_chain",
@@ -52,20 +55,76 @@ __all__ = [
 
 TimeModel = Literal["phase", "memoryless", "cph"]
 Intent = Literal["hidden", "observable", "full"]
-TIME_MODELS: tuple[str, ...] = ("phase", "memoryless", "cph")
-INTENTS: tuple[str, ...] = ("hidden", "observable", "full")
+TIME_MODELS: tuple[TimeModel, ...] = ("phase", "memoryless", "cph")
+INTENTS: tuple[Intent, ...] = ("hidden", "observable", "full")
 
 
-@dataclass(frozen=True, eq=False)
-class Compiled:
-    """A compiled model.
+@dataclass(frozen=True, slots=True, eq=False)
+class StateSpace:
+    """What each compiled state stands for, and the options the model was compiled with.
 
     Attributes:
-        pomdp: the POMDP. ``meta`` holds ``variables`` (names), ``values`` (each
-            variable's value names), ``state_values`` (``(S, V)`` value indices),
-            ``clocks`` (event names), ``state_clocks`` (``(S, E)``: ``-1`` no clock,
-            else the phase), ``terminal`` (``(S,)`` bool), ``time_model``, ``intent``, ``dt``.
-        report: ``states``, ``actions``, ``observations``, ``seconds``, ``dt``,
+        variables: the model's variable names, in order.
+        values: each variable's value names.
+        hidden: the names of the hidden variables.
+        state_values: ``(S, V)`` int64: each state's value index of each variable.
+        clocks: the event names, one clock each.
+        state_clocks: ``(S, E)`` int64: each state's clock phase per event (``-1``: not running).
+        terminal: ``(S,)`` bool: the terminal states.
+        time_model: how delays were compiled.
+        intent: what the observations reveal.
+        dt: the time step in seconds.
+    """
+
+    variables: tuple[str, ...]
+    values: tuple[tuple[str, ...], ...]
+    hidden: tuple[str, ...]
+    state_values: np.ndarray
+    clocks: tuple[str, ...]
+    state_clocks: np.ndarray
+    terminal: np.ndarray
+    time_model: TimeModel
+    intent: Intent
+    dt: float
+
+    @property
+    def n_states(self) -> int:
+        """The number of states ``S``."""
+        return int(self.state_values.shape[0])
+
+    def variable_index(self, name: str) -> int:
+        """The column of variable ``name`` in :attr:`state_values`.
+
+        Raises:
+            ModelError: if the model has no variable ``name``.
+        """
+        try:
+            return self.variables.index(name)
+        except ValueError:
+            raise ModelError(
+                f"the compiled model has no variable {name!r} (it has {', '.join(self.variables)})"
+            ) from None
+
+    def states_where(self, name: str, value: str) -> np.ndarray:
+        """``(S,)`` bool: the states in which variable ``name`` has value ``value``.
+
+        Raises:
+            ModelError: if the model has no such variable or the variable no such value.
+        """
+        v = self.variable_index(name)
+        if value not in self.values[v]:
+            raise ModelError(f"variable {name!r} has no value {value!r} (it has {', '.join(self.values[v])})")
+        return np.asarray(self.state_values[:, v] == self.values[v].index(value))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Compiled:
+    """A compiled model: what :func:`compile_model` returns.
+
+    Attributes:
+        pomdp: the POMDP (its ``meta`` only carries provenance: ``source`` and ``model``).
+        states: what each state of ``pomdp`` stands for (:class:`StateSpace`).
+        report: JSON-ready: ``states``, ``actions``, ``observations``, ``seconds``, ``dt``,
             ``time_model``, ``intent``, ``transitions`` (non-zeros), and ``events``:
             per event its fit report (method, phases, mean error, KS distance...).
         agent_rewards: per agent, its own ``(A, S)`` expected reward (before weights).
@@ -73,6 +132,7 @@ class Compiled:
     """
 
     pomdp: POMDP
+    states: StateSpace
     report: dict[str, Any]
     agent_rewards: Mapping[str, np.ndarray] = field(default_factory=dict)
     model: POGSMDPModel | None = None
@@ -91,17 +151,17 @@ class Compiled:
             ModelError: if ``belief`` does not have one entry per state.
         """
         b = np.asarray(belief, dtype=np.float64).reshape(-1)
-        meta = self.pomdp.meta
-        sv = meta["state_values"]
+        st = self.states
+        sv = st.state_values
         if b.shape[0] != sv.shape[0]:
             raise ModelError(f"belief has {b.shape[0]} entries, the model {sv.shape[0]} states")
         out: dict[str, dict[str, float]] = {}
-        for v, (name, values) in enumerate(zip(meta["variables"], meta["values"], strict=True)):
+        for v, (name, values) in enumerate(zip(st.variables, st.values, strict=True)):
             m = np.bincount(sv[:, v], weights=b, minlength=len(values))
             out[name] = {val: float(m[i]) for i, val in enumerate(values)}
         if clocks:
-            sc = meta["state_clocks"]
-            for e, name in enumerate(meta["clocks"]):
+            sc = st.state_clocks
+            for e, name in enumerate(st.clocks):
                 k = int(sc[:, e].max()) + 1 if sc.shape[0] else 0
                 m = np.bincount(sc[:, e] + 1, weights=b, minlength=k + 1)
                 d = {"off": float(m[0])}
@@ -120,7 +180,7 @@ def _stationary(ph: DiscretePH) -> np.ndarray:
 
 
 def event_chain(
-    event: Event, dt: float, time_model: str = "phase", max_phases: int | None = None
+    event: Event, dt: float, time_model: TimeModel = "phase", max_phases: int | None = None
 ) -> tuple[Chain, dict[str, Any]]:
     """The clock chain of one event at step ``dt`` and its fit report.
 
@@ -184,7 +244,7 @@ def _state_names(model: POGSMDPModel, rows: np.ndarray, chains: list[Chain]) -> 
 
 # ----------------------------------------------------------------------------- observations
 def _observation_factors(
-    model: POGSMDPModel, rows: np.ndarray, intent: str
+    model: POGSMDPModel, rows: np.ndarray, intent: Intent
 ) -> tuple[list[str], list[list[str]], list[list[np.ndarray]]]:
     """Per factor: its name, its symbols, and per action an ``(S, n)`` probability table."""
     V = len(model.variables)
@@ -263,7 +323,7 @@ def _joint_observations(
 
 
 def observation_model(
-    model: POGSMDPModel, rows: np.ndarray, intent: str = "hidden"
+    model: POGSMDPModel, rows: np.ndarray, intent: Intent = "hidden"
 ) -> tuple[list[str], list[sp.csr_array]]:
     """The observation symbols and, per action, the observation matrix over some state rows.
 
@@ -344,8 +404,8 @@ def compile_model(
     model: POGSMDPModel,
     *,
     dt: float | None = None,
-    time_model: str = "phase",
-    intent: str = "hidden",
+    time_model: TimeModel = "phase",
+    intent: Intent = "hidden",
     max_phases: int | None = None,
     max_states: int | None = None,
     progress: Callable[[str], None] | None = None,
@@ -405,21 +465,18 @@ def compile_model(
         obs_labels, O = observation_model(model, rows, intent)
     per_agent, R = agent_rewards(model, rows, reach.terminal, T)
     V = len(model.variables)
-    state_clocks = rows[:, V:].astype(np.int64) - 1
-    meta = {
-        "source": f"compiled from POGSMDP {model.name!r}",
-        "model": model.name,
-        "variables": list(model.variable_names),
-        "values": [list(v.values) for v in model.variables],
-        "hidden": list(model.hidden_variables),
-        "state_values": rows[:, :V].astype(np.int64),
-        "clocks": [e.name for e in model.events],
-        "state_clocks": state_clocks,
-        "terminal": reach.terminal.copy(),
-        "time_model": time_model,
-        "intent": intent,
-        "dt": dt,
-    }
+    states = StateSpace(
+        variables=tuple(model.variable_names),
+        values=tuple(tuple(v.values) for v in model.variables),
+        hidden=tuple(model.hidden_variables),
+        state_values=rows[:, :V].astype(np.int64),
+        clocks=tuple(e.name for e in model.events),
+        state_clocks=rows[:, V:].astype(np.int64) - 1,
+        terminal=reach.terminal.copy(),
+        time_model=time_model,
+        intent=intent,
+        dt=dt,
+    )
     pomdp = POMDP.create(
         states=_state_names(model, rows, chains),
         actions=[a.name for a in model.actions],
@@ -429,7 +486,7 @@ def compile_model(
         R=R,
         discount=model.discount,
         initial=reach.initial,
-        meta=meta,
+        meta={"source": f"compiled from POGSMDP {model.name!r}", "model": model.name},
     )
     seconds = time.perf_counter() - t0
     report = {
@@ -445,4 +502,4 @@ def compile_model(
         "seconds": seconds,
         "events": fits,
     }
-    return Compiled(pomdp=pomdp, report=report, agent_rewards=per_agent, model=model)
+    return Compiled(pomdp=pomdp, states=states, report=report, agent_rewards=per_agent, model=model)

@@ -86,7 +86,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from planner.pogsmdp.compile import event_chain
+from planner.pogsmdp.compile import Compiled, event_chain
 from planner.pogsmdp.expr import evaluate
 from planner.pogsmdp.model import POGSMDPModel
 from planner.pogsmdp.reach import Chain, initial_rows, prepare
@@ -273,7 +273,7 @@ def _person_reward(model: POGSMDPModel, person: str, g: JointGraph, npc_acts: np
 def verify(
     model: POGSMDPModel,
     npc_policy: Any,
-    compiled: Any,
+    compiled: Compiled,
     *,
     person: str | None = None,
     agreement_threshold: float = AGREEMENT_THRESHOLD,
@@ -296,8 +296,8 @@ def verify(
     Args:
         model: the POGSMDP (its people's behaviour as agent-owned events).
         npc_policy: the NPC's policy over ``compiled``'s states (``actions(beliefs)``).
-        compiled: the NPC's compiled model (:class:`planner.pogsmdp.compile.Compiled` or a
-            :class:`planner.core.pomdp.POMDP` with compile ``meta``), where it tracks its belief.
+        compiled: the NPC's compiled model (:class:`planner.pogsmdp.compile.Compiled`), where
+            it tracks its belief.
         person: whose behaviour to replace (default: :func:`default_person`).
         agreement_threshold: least agreement for a verdict of acceptable.
         epsilon: the person must gain less than this by deviating.
@@ -348,7 +348,7 @@ def verify(
         raise VerificationError(f"unknown mode {mode!r} (one of {', '.join(MODES)})")
     if harm_reference not in HARM_REFERENCES:
         raise VerificationError(f"unknown harm reference {harm_reference!r} (one of {', '.join(HARM_REFERENCES)})")
-    pomdp = getattr(compiled, "pomdp", compiled)
+    pomdp = compiled.pomdp
     person = default_person(model) if person is None else person
     if person is None:
         return VerificationReport(
@@ -371,9 +371,9 @@ def verify(
         raise VerificationError(f"no event belongs to {person!r} (people with events: {', '.join(owners) or 'none'})")
     if len(mine) > MAX_PERSON_EVENTS:
         raise VerificationError(f"{person!r} owns {len(mine)} events; at most {MAX_PERSON_EVENTS} are supported")
-    dt = float(pomdp.meta.get("dt", model.step_seconds)) if pomdp.meta else model.step_seconds
+    dt = compiled.states.dt
     H = int(horizon if horizon is not None else (model.horizon or 100))
-    npc = NPCFilter(pomdp, npc_policy, model, belief_decimals, resolve_belief_key(belief_key, pomdp.n_states))
+    npc = NPCFilter(compiled, npc_policy, model, belief_decimals, resolve_belief_key(belief_key, pomdp.n_states))
     names = list(pomdp.actions)
 
     # the modelled world: every event with its own (exact) clock

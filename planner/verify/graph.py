@@ -33,7 +33,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from planner.core.errors import PlannerError
-from planner.pogsmdp.compile import observation_model
+from planner.pogsmdp.compile import Compiled, StateSpace, observation_model
 from planner.pogsmdp.expr import evaluate
 from planner.pogsmdp.model import Action, POGSMDPModel
 from planner.pogsmdp.reach import EPS, step_rows
@@ -105,14 +105,11 @@ class MergeAudit:
         return asdict(self)
 
 
-def _marginal_matrix(pomdp, clocks: bool = True) -> sp.csr_array:
+def _marginal_matrix(states: StateSpace, clocks: bool = True) -> sp.csr_array:
     """``(S, M)`` indicator: state -> each variable's value and (``clocks``) each clock's phase (``off`` too)."""
-    meta = pomdp.meta or {}
-    if "state_values" not in meta:
-        raise VerificationError("merging beliefs by marginals needs a compiled model (state_values in its meta)")
-    cols = [np.asarray(meta["state_values"], dtype=np.int64)]
-    if clocks and "state_clocks" in meta and np.asarray(meta["state_clocks"]).size:
-        cols.append(np.asarray(meta["state_clocks"], dtype=np.int64) + 1)
+    cols = [np.asarray(states.state_values, dtype=np.int64)]
+    if clocks and states.state_clocks.size:
+        cols.append(np.asarray(states.state_clocks, dtype=np.int64) + 1)
     X = np.concatenate(cols, axis=1)
     S = X.shape[0]
     offsets = np.concatenate([[0], np.cumsum(X.max(axis=0) + 1)[:-1]])
@@ -140,8 +137,8 @@ class NPCFilter:
     """The NPC's fixed policy and belief filter, with beliefs interned as nodes.
 
     Args:
-        pomdp: the NPC's compiled POMDP (its belief lives over these states).
-        policy: anything with ``actions(beliefs) -> action indices`` over ``pomdp``'s actions
+        compiled: the NPC's compiled model (its belief lives over ``compiled.pomdp``'s states).
+        policy: anything with ``actions(beliefs) -> action indices`` over the POMDP's actions
             (and, for the ``"policy"`` key, ideally ``best(beliefs) -> alpha vector indices``).
         model: the POGSMDP whose observation cases generate what the NPC sees.
         decimals: what the key rounds is rounded to this many decimals (``None``:
@@ -162,16 +159,21 @@ class NPCFilter:
             one of the NPC's actions.
     """
 
-    def __init__(self, pomdp, policy, model: POGSMDPModel, decimals: int | None = None, key: str = "joint") -> None:
+    def __init__(
+        self, compiled: Compiled, policy, model: POGSMDPModel, decimals: int | None = None, key: str = "joint"
+    ) -> None:
+        pomdp = compiled.pomdp
         self.pomdp = pomdp
         if key not in BELIEF_KEYS:
             raise VerificationError(f"unknown belief key {key!r} (one of {', '.join(BELIEF_KEYS)})")
         self.key = key
-        self.summary = _marginal_matrix(pomdp, clocks=key == "marginals") if key in ("marginals", "policy") else None
+        self.summary = (
+            _marginal_matrix(compiled.states, clocks=key == "marginals") if key in ("marginals", "policy") else None
+        )
         self.policy = policy
         self.model = model
         self.decimals = int(DEFAULT_DECIMALS[key] if decimals is None else decimals)
-        self.intent = str(pomdp.meta.get("intent", "hidden")) if pomdp.meta else "hidden"
+        self.intent = compiled.states.intent
         if self.intent == "full":
             raise VerificationError(
                 "the NPC's model observes the whole state (intent 'full'); verify needs its observations"

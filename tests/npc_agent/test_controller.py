@@ -174,9 +174,9 @@ def test_the_npc_walks_where_the_model_moves_it_by_its_own_clock(scenario, advan
         assert on is None and adv is None
         return
     assert compiled.pomdp.actions[adv] == advance
-    meta = compiled.pomdp.meta
-    npc = meta["state_values"][:, meta["variables"].index("npc")]
-    values = meta["values"][meta["variables"].index("npc")]
+    st = compiled.states
+    npc = st.state_values[:, st.variable_index("npc")]
+    values = st.values[st.variable_index("npc")]
     on_states = {values[i] for i in npc[on]}
     assert on_states == {"on_bridge"}
 

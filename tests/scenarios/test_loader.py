@@ -154,7 +154,7 @@ model:
         load_scenario_text(text)
     s = load_scenario_text(text.replace("{i: [a, b]}", "{i: [a, b], j: [a, b]}"))
     c = compile_model(s.model)
-    assert c.pomdp.meta["terminal"].all()
+    assert c.states.terminal.all()
 
 
 def test_parameters_compute_inside_text():

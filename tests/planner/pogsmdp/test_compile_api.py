@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,7 @@ def test_observation_model_gives_the_compiled_models_observations(intent):
     m = load_scenario("elevator", with_world=False).model
     c = compile_model(m, intent=intent)
     V = len(m.variables)
-    rows = np.asarray(c.pomdp.meta["state_values"])
+    rows = c.states.state_values
     labels, O = observation_model(m, rows, intent)
     assert len(O) == len(m.actions)
     col = [list(c.pomdp.observations).index(x) for x in labels]
@@ -53,3 +54,29 @@ def test_observation_model_refuses_the_full_intent():
     m = load_scenario("elevator", with_world=False).model
     with pytest.raises(ModelError, match="intent must be 'hidden' or 'observable'"):
         observation_model(m, np.zeros((1, len(m.variables)), dtype=np.int64), "full")
+
+
+def test_compile_returns_what_each_state_stands_for_as_a_typed_record():
+    m = load_scenario("elevator", with_world=False).model
+    c = compile_model(m, time_model="memoryless", intent="observable")
+    st = c.states
+    assert (st.time_model, st.intent, st.dt) == ("memoryless", "observable", m.step_seconds)
+    assert st.n_states == c.pomdp.n_states == st.state_values.shape[0] == st.terminal.shape[0]
+    assert st.variables == tuple(m.variable_names) and st.hidden == tuple(m.hidden_variables)
+    assert st.state_clocks.shape == (st.n_states, len(m.events))
+    exit_ = st.states_where("intent", "exit")
+    assert exit_.dtype == bool and 0 < exit_.sum() < st.n_states
+    assert (
+        st.state_values[exit_, st.variable_index("intent")] == st.values[st.variable_index("intent")].index("exit")
+    ).all()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        st.dt = 2.0  # type: ignore[misc]
+    assert "state_values" not in c.pomdp.meta
+
+
+def test_state_space_look_ups_name_what_is_missing():
+    c = compile_model(load_scenario("elevator", with_world=False).model)
+    with pytest.raises(ModelError, match="no variable 'mood'"):
+        c.states.variable_index("mood")
+    with pytest.raises(ModelError, match="variable 'intent' has no value 'dance'"):
+        c.states.states_where("intent", "dance")

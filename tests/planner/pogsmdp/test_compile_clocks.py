@@ -194,7 +194,7 @@ model:
 def test_terminal_states_are_absorbing_with_zero_reward():
     c = _compile(TERMINAL)
     p = c.pomdp
-    term = np.flatnonzero(p.meta["terminal"])
+    term = np.flatnonzero(c.states.terminal)
     assert term.size == 2
     for a in range(p.n_actions):
         T = p.T[a].toarray()
@@ -219,7 +219,7 @@ def test_goal_reward_is_paid_on_entering_a_terminal_state():
 
 def test_no_clock_runs_in_a_terminal_state():
     c = _compile(TERMINAL)
-    sc = c.pomdp.meta["state_clocks"][c.pomdp.meta["terminal"]]
+    sc = c.states.state_clocks[c.states.terminal]
     assert (sc == -1).all()
 
 

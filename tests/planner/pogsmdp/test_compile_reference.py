@@ -168,12 +168,12 @@ def test_compiled_transitions_match_the_reference_step(text, time_model):
     p = c.pomdp
     chains = [event_chain(ev, model.step_seconds, time_model)[0] for ev in model.events]
     V = len(model.variables)
-    rows = np.concatenate([p.meta["state_values"], p.meta["state_clocks"] + 1], axis=1)
+    rows = np.concatenate([c.states.state_values, c.states.state_clocks + 1], axis=1)
     index = {tuple(r): i for i, r in enumerate(rows.tolist())}
     for a, act in enumerate(model.actions):
         T = p.T[a].toarray()
         for s in range(p.n_states):
-            if p.meta["terminal"][s]:
+            if c.states.terminal[s]:
                 assert T[s, s] == pytest.approx(1.0)
                 continue
             ref = _reference_step(model, chains, rows[s, :V].tolist(), rows[s, V:].tolist(), act)

@@ -57,12 +57,12 @@ def test_phase_teleporting_tiger_is_the_seeds_six_state_model():
     assert p.n_states == 6
     target = _dense(seed)
     rooms = {"left": 0, "right": 1}
-    sv = p.meta["state_values"][:, 0]
-    phase = p.meta["state_clocks"][:, 0]
+    sv = c.states.state_values[:, 0]
+    phase = c.states.state_clocks[:, 0]
     matches = []
     # the seed numbers the phases its own way: try every renaming of the 3 phases
     for names in itertools.permutations(range(3)):
-        perm = [2 * names[phase[i]] + rooms[p.meta["values"][0][sv[i]]] for i in range(6)]
+        perm = [2 * names[phase[i]] + rooms[c.states.values[0][sv[i]]] for i in range(6)]
         if _same(_permuted(p, perm), target):
             matches.append(names)
     assert matches, "no renaming of the clock phases gives the seed's 6-state model"
@@ -123,9 +123,10 @@ def test_the_three_compilations_share_the_reward():
     model = load_scenario("elevator").model
     tables = []
     for kw in ({"time_model": "phase"}, {"time_model": "memoryless"}, {"intent": "observable"}):
-        p = compile_model(model, **kw).pomdp
-        sv = p.meta["state_values"]
-        term = p.meta["terminal"]
+        c = compile_model(model, **kw)
+        p = c.pomdp
+        sv = c.states.state_values
+        term = c.states.terminal
         goals = {}
         g = np.zeros(p.n_states)
         for s in np.flatnonzero(term):
@@ -149,12 +150,12 @@ def _holds(expr, x) -> bool:
 def test_observable_intent_reveals_the_hidden_variable():
     c = compile_model(load_scenario("elevator").model, intent="observable")
     p = c.pomdp
-    sv = p.meta["state_values"]
-    iv = p.meta["variables"].index("intent")
+    sv = c.states.state_values
+    iv = c.states.variable_index("intent")
     for a in range(p.n_actions):
         O = p.O[a].toarray()
         for o, name in enumerate(p.observations):
-            seen = {p.meta["values"][iv][v] for v in sv[O[:, o] > 0, iv]}
+            seen = {c.states.values[iv][v] for v in sv[O[:, o] > 0, iv]}
             assert len(seen) <= 1
             if seen:
                 assert f"intent={seen.pop()}" in name

@@ -97,9 +97,8 @@ def _constant(c, action: str) -> AlphaVectorPolicy:
 
 def _yielding(c) -> AlphaVectorPolicy:
     """Move once the passenger is out or is known to stay; wait otherwise."""
-    meta = c.pomdp.meta
-    sv = meta["state_values"]
-    intent, pas = meta["variables"].index("intent"), meta["variables"].index("passenger")
+    sv = c.states.state_values
+    intent, pas = c.states.variable_index("intent"), c.states.variable_index("passenger")
     free = ((sv[:, intent] == 1) | (sv[:, pas] == 1)).astype(float)
     alphas = np.stack([np.full(c.pomdp.n_states, 0.5), free])
     acts = np.array([c.pomdp.actions.index("wait"), c.pomdp.actions.index("move")])
