@@ -32,7 +32,7 @@ from collections.abc import Mapping
 from typing import Any, Final
 
 from game_server import protocol
-from game_server.replay import trajectory_hash
+from game_server.jsonable import json_safe
 from game_server.seats import (
     DEFAULT_QUESTIONNAIRE,
     Controller,
@@ -45,7 +45,6 @@ from game_server.seats import (
     TickStats,
     _action_name,
     _is_split,
-    _json_safe,
 )
 from game_server.session_log import SessionLog, software_versions
 
@@ -178,7 +177,7 @@ class Instance:
 
     def welcome(self, seat: Seat | None, token: str, role: protocol.Role) -> protocol.Welcome:
         """The welcome message for a client who took ``seat`` (``None``: an observer)."""
-        quest = _json_safe(self.world.quest(seat.agent_id)) if seat is not None else None
+        quest = json_safe(self.world.quest(seat.agent_id)) if seat is not None else None
         phase = {Phase.WAITING: "waiting", Phase.RUNNING: "running"}.get(self.phase, "ended")
         return protocol.Welcome(
             seat.agent_id if seat else None,
@@ -395,7 +394,7 @@ class Instance:
             },
             questionnaire=list(self.config.questionnaire),
             map=list(self._map),
-            hash=trajectory_hash(self.world),
+            hash=self.world.trajectory_hash(),
         )
 
     def start_task(self) -> asyncio.Task[None]:
@@ -503,7 +502,7 @@ class Instance:
                     self._notices.append(f"{seat.agent_id}: {exc}"[:200])
             chat_log.append({"from": seat.agent_id or None, "name": seat.name, "kind": kind, "text": text})
         try:
-            events = [e.to_dict() if hasattr(e, "to_dict") else _json_safe(e) for e in world.step(actions)]
+            events = [e.to_dict() if hasattr(e, "to_dict") else json_safe(e) for e in world.step(actions)]
         except ValueError as exc:  # a WorldError: should not happen (actions are validated)
             self._notices.append(f"world refused the actions: {exc}"[:200])
             events = []
@@ -524,9 +523,9 @@ class Instance:
                     "objects": snap["objects"],
                     "events": events,
                     "chat": chat_log,
-                    "hash": trajectory_hash(world),
+                    "hash": world.trajectory_hash(),
                     "beliefs": {
-                        s.agent_id: _json_safe(s.controller.belief())
+                        s.agent_id: json_safe(s.controller.belief())
                         for s in self.seats.values()
                         if s.role == "npc" and s.controller is not None and hasattr(s.controller, "belief")
                     }
@@ -590,7 +589,7 @@ class Instance:
                 tuple(snap.get("objects", [])),
                 tuple(events),
                 tuple(notices),
-                _json_safe(self.world.quest(you)) if you else None,
+                json_safe(self.world.quest(you)) if you else None,
                 (),
                 now,
             )
@@ -608,8 +607,8 @@ class Instance:
     def _take_outcome(self) -> None:
         """Record the world's outcome and metrics now (a world that fails to say leaves an ``error`` metric)."""
         try:
-            self.outcome = _json_safe(self.world.outcome())
-            self.metrics = _json_safe(self.world.metrics())
+            self.outcome = json_safe(self.world.outcome())
+            self.metrics = json_safe(self.world.metrics())
         except Exception as exc:
             self.outcome, self.metrics = None, {"error": str(exc)}
 

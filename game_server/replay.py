@@ -1,17 +1,16 @@
-"""Replay of session logs: the re-simulation check and the playback engine.
+"""Replay of session logs: the re-simulation check.
 
 Rules of this module:
 
 - A log is all replay needs. The header names the scenario (name, content hash,
   parameter overrides), the seed and the seats; every tick line carries the actions
   applied to every agent (people, NPCs and scripted players alike), the chat said
-  before it and ``hash``, the world's :func:`trajectory_hash` after it.
+  before it and ``hash``, the world's :meth:`~game_server.world.World.trajectory_hash`
+  after it.
 - :func:`verify_log` rebuilds the World from the scenario and the seed, steps it with
   the logged actions and compares the hash after every tick. It never raises for a bad
   log: the first difference becomes a :class:`Mismatch` in the :class:`VerifyReport`.
-- :class:`Playback` is pure: a cursor over the logged ticks that turns each into the
-  client's own :class:`human_client.render.ClientModel` view plus the NPC's belief.
-  The terminal loop (``comity replay``) only reads keys and draws its lines.
+- Playing a log back on screen is the client's job (:mod:`human_client.playback`).
 
 The hash leaves out the world's *observation* generator: an NPC drawing a noisy
 observation never changes the trajectory, and replay does not re-run the NPC.
@@ -22,22 +21,19 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Final
+from typing import Any, Final
 
-import numpy as np
-
+from game_server.jsonable import json_safe
 from game_server.session_log import SessionLogContents, read_log
 
 __all__ = [
     "Mismatch",
-    "Playback",
     "ReplayError",
     "VerifyReport",
-    "belief_lines",
+    "load_world_for",
     "log_overrides",
-    "trajectory_hash",
     "verify_log",
 ]
 
@@ -57,35 +53,6 @@ class ReplayError(ValueError):
         self.file = file
         self.message = message
         super().__init__(f"{file}: {message}")
-
-
-def trajectory_hash(world: Any) -> str:
-    """The world's ``state_hash()`` with the observation generator left out.
-
-    Everything that decides the trajectory is included (positions, objects and their
-    timers, measures, rewards, the world generator, queued chat); the observation
-    generator is replaced by a fresh one for the digest, so an NPC that observed (or
-    did not) gives the same hash.
-
-    Args:
-        world: a :class:`game_server.world.World`.
-
-    Returns:
-        A hex digest.
-    """
-    if hasattr(world, "_obs_rng"):  # the generator is created lazily; None hashes as "unused"
-        saved = world._obs_rng
-        world._obs_rng = None
-        try:
-            return str(world.state_hash())
-        finally:
-            world._obs_rng = saved
-    saved = world.obs_rng
-    world.obs_rng = np.random.default_rng([int(world.seed), 1])
-    try:
-        return str(world.state_hash())
-    finally:
-        world.obs_rng = saved
 
 
 @dataclass(frozen=True, slots=True)
@@ -265,7 +232,7 @@ def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyR
 
     h0 = header.get("hash")
     if h0 is not None:
-        got = trajectory_hash(world)
+        got = world.trajectory_hash()
         if got != h0:
             return report(Mismatch(0, 1, "hash", f"initial state differs: header hash {h0}, re-simulated {got}"), False)
     for rec, lineno in zip(ticks, lines, strict=True):
@@ -295,7 +262,7 @@ def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyR
         if want is None:
             continue
         hashed += 1
-        got = trajectory_hash(world)
+        got = world.trajectory_hash()
         if got != want:
             return report(
                 Mismatch(tick, lineno, "hash", f"state after tick {tick} differs: logged {want}, re-simulated {got}"),
@@ -323,211 +290,7 @@ def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyR
         )
     logged_metrics = footer.get("metrics")
     if isinstance(logged_metrics, Mapping) and "error" not in logged_metrics:
-        from game_server.instance import _json_safe
-
-        diff = _metrics_differ(logged_metrics, _json_safe(world.metrics()))
+        diff = _metrics_differ(logged_metrics, json_safe(world.metrics()))
         if diff:
             return report(Mismatch(last, len(contents.records) + 1, "metrics", f"footer metrics differ: {diff}"), False)
     return report(None, True)
-
-
-# ---------------------------------------------------------------- playback
-
-
-def belief_lines(beliefs: Any, truth: Mapping[str, Any] | None = None, width: int = 20) -> list[str]:
-    """Lines showing the NPC's belief as bars: ``*exit      0.82 ################``.
-
-    Args:
-        beliefs: the tick line's ``beliefs``: ``{npc_id: entry}`` where an entry is a
-            policy controller's decision (``intentions: {var: {value: p}}``, ``goals:
-            {person: {goal: p}}``, ``action``) or a plain ``{intention: p}``; or ``None``.
-        truth: ``agent -> true intention`` (marked with ``*``).
-        width: bar width for probability 1.
-
-    Returns:
-        Lines (empty without a belief).
-    """
-    from game_server.analysis.metrics import intention_distribution
-
-    if not isinstance(beliefs, Mapping):
-        return []
-    out: list[str] = []
-    true_set = {str(v) for v in (truth or {}).values() if v is not None}
-
-    def bars(dist: Mapping[str, float]) -> None:
-        for intention, p in dist.items():
-            pf = max(0.0, min(1.0, float(p)))
-            mark = "*" if str(intention) in true_set else " "
-            out.append(f"{mark}{str(intention)[:10]:<10} {float(p):4.2f} {'#' * int(round(pf * width))}")
-
-    for npc, entry in beliefs.items():
-        if not isinstance(entry, Mapping):
-            continue
-        model = entry.get("intentions")
-        if isinstance(model, Mapping) and model:
-            for var, dist in model.items():
-                if isinstance(dist, Mapping):
-                    out.append(f"Belief of {npc} ({var}):")
-                    bars(dist)
-        goals = entry.get("goals")
-        if isinstance(goals, Mapping) and goals:
-            for who, dist in goals.items():
-                if isinstance(dist, Mapping):
-                    out.append(f"Goal tracker of {npc}, {who}:")
-                    bars(dist)
-        if not (isinstance(model, Mapping) and model) and not (isinstance(goals, Mapping) and goals):
-            dist = intention_distribution(entry)
-            if dist:
-                out.append(f"Belief of {npc}:")
-                bars(dist)
-        if "action" in entry:
-            out.append(f" NPC action: {entry['action']}")
-    if out and true_set:
-        out.append("(* = true intention)")
-    return out
-
-
-@dataclass(slots=True)
-class Playback:
-    """A cursor over a log's ticks for playing it back.
-
-    Attributes:
-        contents: the log.
-        index: the tick line shown (-1: the initial state from the header).
-        speed: playback speed multiplier (1.0 = the logged tick rate).
-        paused: whether playback is paused.
-    """
-
-    contents: SessionLogContents
-    index: int = -1
-    speed: float = 1.0
-    paused: bool = False
-    _lines: list[str] = field(default_factory=list)
-
-    SPEEDS: ClassVar[tuple[float, ...]] = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
-
-    @property
-    def tick_hz(self) -> float:
-        """The logged tick rate."""
-        h = self.contents.header or {}
-        return float(h.get("tick_hz") or 10.0)
-
-    @property
-    def at_end(self) -> bool:
-        """The last tick is shown."""
-        return self.index >= len(self.contents.ticks) - 1
-
-    def seek_tick(self, tick: int) -> None:
-        """Show the first tick line at or after ``tick`` (0 or less: the start)."""
-        self.index = -1
-        for i, rec in enumerate(self.contents.ticks):
-            if int(rec.get("tick", 0)) >= tick:
-                self.index = i if tick > 0 else -1
-                return
-        self.index = len(self.contents.ticks) - 1
-
-    def step(self, delta: int) -> None:
-        """Move ``delta`` ticks forward (negative: back), within the log."""
-        self.index = max(-1, min(len(self.contents.ticks) - 1, self.index + delta))
-
-    def faster(self, up: bool) -> None:
-        """Next speed up (or down) in :attr:`SPEEDS`."""
-        speeds = self.SPEEDS
-        i = min(range(len(speeds)), key=lambda j: abs(speeds[j] - self.speed))
-        self.speed = speeds[min(len(speeds) - 1, i + 1) if up else max(0, i - 1)]
-
-    def truth(self) -> dict[str, Any]:
-        """Each agent's true intention, from the footer's outcome (empty if missing)."""
-        footer = self.contents.footer or {}
-        agents = ((footer.get("outcome") or {}).get("agents")) or {}
-        return {a: v.get("intention") for a, v in agents.items() if isinstance(v, Mapping)}
-
-    def model(self) -> Any:
-        """The client's view of the shown tick (a :class:`human_client.render.ClientModel`)."""
-        from game_server import protocol
-        from human_client.render import ClientModel
-
-        header = self.contents.header or {}
-        m = ClientModel(name="replay")
-        m.map_rows = tuple(header.get("map") or ())
-        m.scenario = str(header.get("scenario", ""))
-        m.instance = str(header.get("instance", ""))
-        m.tick_hz = self.tick_hz
-        roles = {a: (s or {}).get("role", "?") for a, s in (header.get("seats") or {}).items()}
-        agents = (((self.contents.footer or {}).get("outcome") or {}).get("agents")) or {}
-        quests = [
-            f"{a}: {(v.get('goal') or {}).get('text') or v.get('intention')}"
-            for a, v in agents.items()
-            if isinstance(v, Mapping) and v.get("role") == "person"
-        ]
-        m.quest = "; ".join(quests) or None
-        shown = self.contents.ticks[: self.index + 1]
-        for rec in shown[-8:]:
-            for c in rec.get("chat") or ():
-                who = c.get("from") or "?"
-                m.log.append(f"[{rec.get('tick')}] {who}: {c.get('text', '')}")
-        if self.index >= 0:
-            rec = self.contents.ticks[self.index]
-            positions = rec.get("positions") or {}
-            ents = tuple(
-                {"id": a, "pos": p, "role": roles.get(a, "?"), "glyph": "N" if roles.get(a) == "npc" else "P"}
-                for a, p in positions.items()
-            )
-            m.state = protocol.State(int(rec.get("tick", 0)), None, ents, tuple(rec.get("objects") or ()))
-        state = "paused" if self.paused else f"x{self.speed:g}"
-        n = len(self.contents.ticks)
-        extra = " (log cut)" if self.contents.truncated else ""
-        m.status = f"tick line {self.index + 1}/{n}{extra} {state} | space pause, n/p step, +/- speed"
-        return m
-
-    def current(self) -> Mapping[str, Any] | None:
-        """The shown tick line (``None`` at the start)."""
-        return self.contents.ticks[self.index] if self.index >= 0 else None
-
-    def screen(self, width: int, height: int) -> list[str]:
-        """The whole replay screen: the client's screen with the belief beside the map.
-
-        Args:
-            width: columns.
-            height: rows.
-
-        Returns:
-            ``height`` strings of ``width`` characters.
-        """
-        from human_client.render import render_screen
-
-        rec = self.current()
-        bl = belief_lines(rec.get("beliefs") if rec else None, self.truth())
-        map_w = max((len(r) for r in (self.contents.header or {}).get("map") or ()), default=0)
-        base = render_screen(self.model(), width, height)
-        if not bl:
-            return base
-        top = len((self.contents.header or {}).get("map") or ()) or len(bl)
-        col = min(width - 1, max([map_w + 24, *(len(line.rstrip()) + 2 for line in base[:top])]))
-        out = []
-        for i, line in enumerate(base):
-            if i < len(bl) and col < width:
-                line = (line[:col].ljust(col) + " " + bl[i])[:width].ljust(width)
-            out.append(line)
-        return out
-
-    def plain_line(self) -> str:
-        """One ``--plain`` line for the shown tick: tick, actions, positions, events, belief."""
-        rec = self.current()
-        if rec is None:
-            h = self.contents.header or {}
-            return f"start: scenario {h.get('scenario')} seed {h.get('seed')} seats {', '.join(h.get('seats') or {})}"
-        acts = " ".join(f"{a}={v}" for a, v in (rec.get("actions") or {}).items())
-        pos = " ".join(f"{a}@{tuple(p)}" for a, p in (rec.get("positions") or {}).items())
-        ev = ",".join(str(e.get("type")) for e in rec.get("events") or () if isinstance(e, Mapping))
-        parts = [f"tick {rec.get('tick')}", acts, pos]
-        if ev:
-            parts.append(f"events {ev}")
-        for c in rec.get("chat") or ():
-            parts.append(f"{c.get('from')}: {c.get('text')}")
-        beliefs = rec.get("beliefs")
-        if isinstance(beliefs, Mapping):
-            for npc, post in beliefs.items():
-                if isinstance(post, Mapping) and all(not isinstance(v, Mapping) for v in post.values()):
-                    parts.append(f"belief {npc} " + " ".join(f"{k}={float(v):.2f}" for k, v in post.items()))
-        return " | ".join(parts)

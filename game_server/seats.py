@@ -7,7 +7,6 @@ Split from :mod:`game_server.instance` (which re-exports every name here).
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import enum
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -190,27 +189,6 @@ def add_stats(a: TickStats, b: TickStats) -> TickStats:
         busy_s=a.busy_s + b.busy_s,
         npc_waits=a.npc_waits + b.npc_waits,
     )
-
-
-def _json_safe(value: Any) -> Any:
-    if hasattr(value, "to_dict") and not isinstance(value, type):
-        return _json_safe(value.to_dict())
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        out = {"kind": type(value).__name__}
-        for f in dataclasses.fields(value):
-            out[f.name] = _json_safe(getattr(value, f.name))
-        return out
-    if isinstance(value, Mapping):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple | set | frozenset):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, enum.Enum):
-        return value.value
-    if isinstance(value, str | int | float | bool) or value is None:
-        return value
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    return str(value)
 
 
 def _is_split(controller: Any) -> bool:

@@ -32,7 +32,6 @@ from typing import Any
 import numpy as np
 
 from game_server.controllers import build_controller
-from game_server.replay import trajectory_hash
 from game_server.world import World
 from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, prepare
 from npc_agent.population import fill_seats
@@ -122,7 +121,7 @@ def _open_log(log_dir: str, scenario: Any, kind: str, index: int, seed: int, pla
         },
         questionnaire=[],
         map=list(world.map_rows()),
-        hash=trajectory_hash(world),
+        hash=world.trajectory_hash(),
     )
     return log
 
@@ -189,7 +188,7 @@ def play_arena_episode(
                     "objects": snap["objects"],
                     "events": [e.to_dict() for e in events],
                     "chat": [],
-                    "hash": trajectory_hash(world),
+                    "hash": world.trajectory_hash(),
                     "beliefs": {npc_id: d} if d is not None else None,
                 }
             )

@@ -33,8 +33,9 @@ from planner.core.policy import AlphaVectorPolicy
 
 __all__ = ["CACHE_VERSION", "PolicyCache", "cache_dir", "cache_key"]
 
-#: Part of every key: bump it when compiled models or policies change meaning.
-CACHE_VERSION = 1
+#: Part of every key: bump it when compiled models or policies change meaning (2: the typed
+#: ``Compiled.states`` record replaced ``POMDP.meta``; planner modules moved).
+CACHE_VERSION = 2
 
 
 def cache_dir() -> Path:

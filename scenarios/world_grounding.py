@@ -25,10 +25,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:
-    from scenarios.world_spec import MapSpec
+from scenarios.world_fields import FieldReader, show
+from scenarios.world_map import MapSpec, region_name
 
 __all__ = [
     "ActionGrounding",
@@ -120,10 +120,8 @@ class GroundingSpec:
 
 
 def _parse_feature(
-    p: Any, mp: MapSpec, objects: Mapping, seats: Mapping, name: str, raw: Any, path: tuple
+    p: FieldReader, mp: MapSpec, objects: Mapping, seats: Mapping, name: str, raw: Any, path: tuple
 ) -> FeatureSpec:
-    from scenarios.world_spec import _region, _show
-
     f = p.mapping(raw, path, f"feature {name!r}")
     if len(f) != 1:
         raise p.err(path, f"a feature is one kind: {{KIND: {{...}}}} with KIND one of {', '.join(FEATURE_KINDS)}")
@@ -135,23 +133,23 @@ def _parse_feature(
     p.keys(args, kp, ("agent", "region", "object", "state", "ticks"))
     agent = args.get("agent", "self")
     if agent != "self" and agent not in seats:
-        raise p.err(kp + ("agent",), f"agent must be 'self' or a seat ({', '.join(seats)}), got {_show(agent)}")
+        raise p.err(kp + ("agent",), f"agent must be 'self' or a seat ({', '.join(seats)}), got {show(agent)}")
     region = obj = state = None
     ticks = 1
     if kind in ("in_region", "distance", "count_in_region", "moved_toward", "free_ahead"):
         if "region" not in args:
             raise p.err(kp, f"{kind} needs 'region'")
-        region = _region(p, mp, args["region"], kp + ("region",))
+        region = region_name(p, mp, args["region"], kp + ("region",))
     if kind in ("object_state", "time_in_state"):
         if "object" not in args:
             raise p.err(kp, f"{kind} needs 'object'")
         obj = args["object"]
         if obj not in objects:
-            raise p.err(kp + ("object",), f"unknown object {_show(obj)} (world.objects has: {', '.join(objects)})")
+            raise p.err(kp + ("object",), f"unknown object {show(obj)} (world.objects has: {', '.join(objects)})")
         if kind == "object_state":
             state = args.get("state")
             if state not in objects[obj].states:
-                raise p.err(kp + ("state",), f"state {_show(state)} is not one of {list(objects[obj].states)}")
+                raise p.err(kp + ("state",), f"state {show(state)} is not one of {list(objects[obj].states)}")
     if kind in ("stood_still", "moves_in"):
         ticks = int(p.number(args.get("ticks", 1), kp + ("ticks",), "ticks", minimum=1))
         if kind == "moves_in" and ticks > 8:
@@ -160,7 +158,7 @@ def _parse_feature(
 
 
 def _parse_channel(
-    p: Any, name: str | None, raw: Any, path: tuple, fnames: set[str], params: Mapping[str, float]
+    p: FieldReader, name: str | None, raw: Any, path: tuple, fnames: set[str], params: Mapping[str, float]
 ) -> ObservationChannel:
     o = p.mapping(raw, path, "observation channel")
     p.keys(o, path, ("rules", "noise"))
@@ -216,7 +214,7 @@ def _parse_channel(
     return ObservationChannel(name, tuple(symbols), tuple(rules), tuple(noise))
 
 
-def _model_observations(p: Any) -> dict[str, tuple[str, ...]]:
+def _model_observations(p: FieldReader) -> dict[str, tuple[str, ...]]:
     """The model's observation variables and their symbols, from ``model.observations`` (in order)."""
     data = p.doc.data if isinstance(p.doc.data, dict) else {}
     model = data.get("model") if isinstance(data.get("model"), dict) else {}
@@ -230,7 +228,7 @@ def _model_observations(p: Any) -> dict[str, tuple[str, ...]]:
 
 
 def _check_model_observations(
-    p: Any, channels: list[ObservationChannel], op: tuple, written: bool
+    p: FieldReader, channels: list[ObservationChannel], op: tuple, written: bool
 ) -> list[ObservationChannel]:
     """Check the channels against ``model.observations``; return them in the model's order.
 
@@ -277,7 +275,9 @@ def _check_model_observations(
     return sorted(channels, key=lambda c: order.index(c.name) if c.name in model else 0)
 
 
-def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[str, float], raw: Any) -> GroundingSpec:
+def parse_grounding(
+    p: FieldReader, mp: MapSpec, world: dict[str, Any], params: Mapping[str, float], raw: Any
+) -> GroundingSpec:
     """Parse the ``grounding:`` section (see module docstring).
 
     Args:
@@ -294,15 +294,13 @@ def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[
         ScenarioError: on unknown feature kinds, regions, objects, seats or features; a
             symbol the model does not declare; bad noise; an action that does not ground.
     """
-    from scenarios.world_spec import _region, _show
-
     path: tuple = ("grounding",)
     g = p.mapping(raw, path, "grounding")
     p.keys(g, path, ("observer", "features", "observations", "actions"))
     seats = world["seats"]
     observer = g.get("observer", next((s for s in seats if seats[s].role == "npc"), next(iter(seats))))
     if observer not in seats:
-        raise p.err(path + ("observer",), f"observer must be a seat ({', '.join(seats)}), got {_show(observer)}")
+        raise p.err(path + ("observer",), f"observer must be a seat ({', '.join(seats)}), got {show(observer)}")
     features = []
     fp = path + ("features",)
     for name, f in p.mapping(g.get("features", {}), fp, "features").items():
@@ -329,21 +327,21 @@ def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[
                 actions[name] = ActionGrounding(name, "direction", direction=a)
             elif isinstance(a, dict) and len(a) == 1 and next(iter(a)) in ("toward", "away"):
                 k = next(iter(a))
-                actions[name] = ActionGrounding(name, k, region=_region(p, mp, a[k], pp + (k,)))
+                actions[name] = ActionGrounding(name, k, region=region_name(p, mp, a[k], pp + (k,)))
             elif isinstance(a, dict) and len(a) == 1 and next(iter(a)) == "queue_end":
                 q = p.mapping(a["queue_end"], pp + ("queue_end",), "queue_end")
                 p.keys(q, pp + ("queue_end",), ("line", "front"))
                 for k in ("line", "front"):
                     if k not in q:
                         raise p.err(pp + ("queue_end",), f"queue_end needs '{k}' (a region)")
-                line = _region(p, mp, q["line"], pp + ("queue_end", "line"))
-                front = _region(p, mp, q["front"], pp + ("queue_end", "front"))
+                line = region_name(p, mp, q["line"], pp + ("queue_end", "line"))
+                front = region_name(p, mp, q["front"], pp + ("queue_end", "front"))
                 actions[name] = ActionGrounding(name, "queue_end", region=line, front=front)
             else:
                 raise p.err(
                     pp,
                     "an action grounds to stay, interact, a direction, {toward|away: REGION} or "
-                    f"{{queue_end: {{line, front}}}}, got {_show(a)}",
+                    f"{{queue_end: {{line, front}}}}, got {show(a)}",
                 )
         data = p.doc.data if isinstance(p.doc.data, dict) else {}
         model = data.get("model") if isinstance(data.get("model"), dict) else {}

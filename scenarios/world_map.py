@@ -28,16 +28,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from scenarios.errors import ScenarioError
+from scenarios.world_fields import FieldReader, show
 
-__all__ = ["TILES", "LegendEntry", "MapSpec", "parse_map", "reachable"]
+__all__ = ["TILES", "LegendEntry", "MapSpec", "parse_map", "reachable", "region_name"]
 
 Cell = tuple[int, int]
-
-
-def _show(value: Any) -> str:
-    """``repr(value)``, cut to 60 characters for messages."""
-    s = repr(value)
-    return s if len(s) <= 60 else s[:57] + "..."
 
 
 #: Tile kinds: name -> (passable, canonical glyph used by ``World.map_rows``).
@@ -141,7 +136,7 @@ def _row_start(doc: Any, path: tuple, line: int, row: str) -> int:
     return col + 2 if block else col + 1
 
 
-def parse_map(p: Any, raw: Any) -> MapSpec:
+def parse_map(p: FieldReader, raw: Any) -> MapSpec:
     """Parse the ``map:`` section (see the module docstring).
 
     Raises:
@@ -236,7 +231,7 @@ def parse_map(p: Any, raw: Any) -> MapSpec:
                     raise p.err(sp + ("cells",), "cells must be a list of [x, y]")
                 for j, c in enumerate(cl):
                     if not (isinstance(c, list) and len(c) == 2 and all(isinstance(t, int) for t in c)):
-                        raise p.err(sp + ("cells", j), f"a cell is [x, y], got {_show(c)}")
+                        raise p.err(sp + ("cells", j), f"a cell is [x, y], got {show(c)}")
                     x, y = c
                     if not (0 <= x < width and 0 <= y < len(rows)):
                         raise p.err(sp + ("cells", j), f"cell {c} outside the {width}x{len(rows)} map")
@@ -244,7 +239,7 @@ def parse_map(p: Any, raw: Any) -> MapSpec:
             if "rect" in spec:
                 rc = spec["rect"]
                 if not (isinstance(rc, list) and len(rc) == 4 and all(isinstance(t, int) for t in rc)):
-                    raise p.err(sp + ("rect",), f"rect is [x0, y0, x1, y1] (inclusive), got {_show(rc)}")
+                    raise p.err(sp + ("rect",), f"rect is [x0, y0, x1, y1] (inclusive), got {show(rc)}")
                 x0, y0, x1, y1 = rc
                 if not (0 <= x0 <= x1 < width and 0 <= y0 <= y1 < len(rows)):
                     raise p.err(sp + ("rect",), f"rect {rc} outside the {width}x{len(rows)} map")
@@ -263,3 +258,16 @@ def parse_map(p: Any, raw: Any) -> MapSpec:
         spawns={k: tuple(v) for k, v in spawns.items()},
         first_line=lines[0],
     )
+
+
+def region_name(p: FieldReader, mp: MapSpec, value: Any, path: tuple, what: str = "region") -> str:
+    """``value`` if it names a region of the map.
+
+    Raises:
+        ScenarioError: if ``value`` is not a name or the map has no such region (the
+            error lists the map's regions).
+    """
+    name = p.name(value, path, what)
+    if name not in mp.regions:
+        raise p.err(path, f"unknown region {name!r} (the map has: {', '.join(sorted(mp.regions)) or 'none'})")
+    return name

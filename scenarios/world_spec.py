@@ -55,10 +55,10 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from scenarios.durations import DurationError, TimeBase, parse_duration
-from scenarios.errors import ScenarioError
 from scenarios.model_section import parse_delay
 from scenarios.source import YamlDoc
 from scenarios.templating import expand_indices, index_values
+from scenarios.world_fields import FieldReader, show
 from scenarios.world_grounding import (
     ActionGrounding,
     FeatureSpec,
@@ -68,7 +68,7 @@ from scenarios.world_grounding import (
     SymbolRule,
     parse_grounding,
 )
-from scenarios.world_map import TILES, LegendEntry, MapSpec, _show, parse_map, reachable
+from scenarios.world_map import TILES, LegendEntry, MapSpec, parse_map, reachable, region_name
 
 __all__ = [
     "ActionGrounding",
@@ -260,60 +260,10 @@ class WorldSpec:
 # --------------------------------------------------------------------------- helpers
 
 
-class _P:
-    """Small typed getters that raise located errors."""
-
-    def __init__(self, doc: YamlDoc) -> None:
-        self.doc = doc
-
-    def err(self, path: tuple, msg: str) -> ScenarioError:
-        return self.doc.error(path, msg)
-
-    def mapping(self, value: Any, path: tuple, what: str) -> dict:
-        if not isinstance(value, dict):
-            raise self.err(path, f"{what} must be a mapping, got {_show(value)}")
-        return value
-
-    def keys(self, value: dict, path: tuple, allowed: tuple[str, ...]) -> None:
-        for k in value:
-            if k not in allowed:
-                raise self.err(path + (k,), f"unknown field {k!r} (expected one of: {', '.join(allowed)})")
-
-    def name(self, value: Any, path: tuple, what: str) -> str:
-        if not isinstance(value, str) or not value:
-            raise self.err(path, f"{what} must be a name, got {_show(value)}")
-        return value
-
-    def number(
-        self, value: Any, path: tuple, what: str, *, positive: bool = False, minimum: float | None = None
-    ) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise self.err(path, f"{what} must be a number, got {_show(value)}")
-        if positive and value <= 0:
-            raise self.err(path, f"{what} must be positive, got {value}")
-        if minimum is not None and value < minimum:
-            raise self.err(path, f"{what} must be at least {minimum}, got {value}")
-        return float(value)
-
-    def names(self, value: Any, path: tuple, what: str) -> tuple[str, ...]:
-        if isinstance(value, str):
-            return (value,)
-        if not isinstance(value, list) or not value:
-            raise self.err(path, f"{what} must be a name or a list of names, got {_show(value)}")
-        return tuple(self.name(v, path + (i,), what) for i, v in enumerate(value))
-
-
 # --------------------------------------------------------------------------- world
 
 
-def _region(p: _P, mp: MapSpec, value: Any, path: tuple, what: str = "region") -> str:
-    name = p.name(value, path, what)
-    if name not in mp.regions:
-        raise p.err(path, f"unknown region {name!r} (the map has: {', '.join(sorted(mp.regions)) or 'none'})")
-    return name
-
-
-def _event(p: _P, events: Mapping[str, Delay], value: Any, path: tuple) -> str:
+def _event(p: FieldReader, events: Mapping[str, Delay], value: Any, path: tuple) -> str:
     name = p.name(value, path, "event")
     if name not in events:
         known = ", ".join(sorted(events)) or "none"
@@ -321,15 +271,17 @@ def _event(p: _P, events: Mapping[str, Delay], value: Any, path: tuple) -> str:
     return name
 
 
-def _parse_object(p: _P, mp: MapSpec, events: Mapping[str, Delay], oid: str, raw: Any, path: tuple) -> ObjectSpec:
+def _parse_object(
+    p: FieldReader, mp: MapSpec, events: Mapping[str, Delay], oid: str, raw: Any, path: tuple
+) -> ObjectSpec:
     o = p.mapping(raw, path, f"object {oid!r}")
     p.keys(o, path, ("kind", "cells", "states", "initial", "blocking", "timers", "interact", "serves", "timer_visible"))
     kind = o.get("kind")
     if kind not in _OBJECT_KINDS:
-        raise p.err(path + ("kind",), f"object kind must be one of {', '.join(_OBJECT_KINDS)}, got {_show(kind)}")
+        raise p.err(path + ("kind",), f"object kind must be one of {', '.join(_OBJECT_KINDS)}, got {show(kind)}")
     if "cells" not in o:
         raise p.err(path, f"object {oid!r} needs 'cells' (a region name)")
-    cells = mp.regions[_region(p, mp, o["cells"], path + ("cells",))]
+    cells = mp.regions[region_name(p, mp, o["cells"], path + ("cells",))]
     states = p.names(o.get("states", ["open", "closed"]), path + ("states",), "states")
     initial = o.get("initial", states[0])
     if initial not in states:
@@ -375,7 +327,7 @@ def _parse_object(p: _P, mp: MapSpec, events: Mapping[str, Delay], oid: str, raw
         if wh not in states:
             raise p.err(sp + ("while",), f"state {wh!r} is not one of {list(states)}")
         serves = ServiceSpec(
-            _region(p, mp, s["region"], sp + ("region",)), _event(p, events, s["on"], sp + ("on",)), wh
+            region_name(p, mp, s["region"], sp + ("region",)), _event(p, events, s["on"], sp + ("on",)), wh
         )
     tv = o.get("timer_visible", False)
     if not isinstance(tv, bool):
@@ -383,7 +335,9 @@ def _parse_object(p: _P, mp: MapSpec, events: Mapping[str, Delay], oid: str, raw
     return ObjectSpec(oid, kind, cells, states, initial, blocking, tuple(timers), interact, serves, tv)
 
 
-def _parse_goal(p: _P, mp: MapSpec, objects: Mapping[str, ObjectSpec], name: str, raw: Any, path: tuple) -> GoalSpec:
+def _parse_goal(
+    p: FieldReader, mp: MapSpec, objects: Mapping[str, ObjectSpec], name: str, raw: Any, path: tuple
+) -> GoalSpec:
     g = p.mapping(raw, path, "goal")
     p.keys(g, path, ("text", "region", "served", "always", "check"))
     text = g.get("text", "")
@@ -391,13 +345,13 @@ def _parse_goal(p: _P, mp: MapSpec, objects: Mapping[str, ObjectSpec], name: str
         raise p.err(path + ("text",), "text must be a string")
     check = g.get("check", "reach")
     if check not in ("reach", "end"):
-        raise p.err(path + ("check",), f"check must be 'reach' or 'end', got {_show(check)}")
+        raise p.err(path + ("check",), f"check must be 'reach' or 'end', got {show(check)}")
     if g.get("always") is True and "region" not in g and "served" not in g:
         return GoalSpec(name, text, "always", "", check)
     if ("region" in g) == ("served" in g) or "always" in g:
         raise p.err(path, "a goal has exactly one of 'region' (be there), 'served' (a counter's id) or 'always: true'")
     if "region" in g:
-        return GoalSpec(name, text, "region", _region(p, mp, g["region"], path + ("region",)), check)
+        return GoalSpec(name, text, "region", region_name(p, mp, g["region"], path + ("region",)), check)
     cid = p.name(g["served"], path + ("served",), "counter")
     if cid not in objects or objects[cid].serves is None:
         raise p.err(path + ("served",), f"{cid!r} is not an object that serves (has 'serves:')")
@@ -413,7 +367,7 @@ def _goal_cells(mp: MapSpec, objects: Mapping[str, ObjectSpec], goal: GoalSpec) 
 
 
 def _parse_seat(
-    p: _P,
+    p: FieldReader,
     mp: MapSpec,
     objects: Mapping[str, ObjectSpec],
     intentions: Mapping[str, IntentionSpec],
@@ -429,7 +383,7 @@ def _parse_seat(
     )
     role = s.get("role")
     if role not in ROLES:
-        raise p.err(path + ("role",), f"role must be one of {', '.join(ROLES)}, got {_show(role)}")
+        raise p.err(path + ("role",), f"role must be one of {', '.join(ROLES)}, got {show(role)}")
     name = s.get("name", sid)
     if not isinstance(name, str):
         raise p.err(path + ("name",), "name must be a string")
@@ -500,13 +454,13 @@ def _parse_seat(
     return SeatSpec(sid, role, name, glyph, spawn, goal, intention, goals, reward, scripted)
 
 
-def _model_reward(p: _P, name: Any, path: tuple) -> RewardSpec:
+def _model_reward(p: FieldReader, name: Any, path: tuple) -> RewardSpec:
     """``success``/``failure`` of agent ``name`` in the model section."""
     data = p.doc.data if isinstance(p.doc.data, dict) else {}
     model = data.get("model") if isinstance(data.get("model"), dict) else {}
     agents = model.get("agents") if isinstance(model.get("agents"), dict) else {}
     if name not in agents or not isinstance(agents[name], dict):
-        raise p.err(path, f"model_agent {_show(name)} is not in model.agents ({', '.join(agents) or 'none'})")
+        raise p.err(path, f"model_agent {show(name)} is not in model.agents ({', '.join(agents) or 'none'})")
     a = agents[name]
     return RewardSpec(float(a.get("success", 0.0)), float(a.get("failure", 0.0)))
 
@@ -525,7 +479,7 @@ def _parameters(doc: YamlDoc) -> dict[str, float]:
     return out
 
 
-def _seconds(p: _P, value: Any, path: tuple, hz: float) -> float:
+def _seconds(p: FieldReader, value: Any, path: tuple, hz: float) -> float:
     """A number of seconds, or a duration string (``"60 s"``, ``"40 ticks"``)."""
     if isinstance(value, str):
         try:
@@ -535,7 +489,7 @@ def _seconds(p: _P, value: Any, path: tuple, hz: float) -> float:
     return p.number(value, path, path[-1], positive=True)
 
 
-def _parse_world_section(p: _P, mp: MapSpec, events: Mapping[str, Delay], raw: Any) -> dict[str, Any]:
+def _parse_world_section(p: FieldReader, mp: MapSpec, events: Mapping[str, Delay], raw: Any) -> dict[str, Any]:
     path: tuple = ("world",)
     w = p.mapping(raw, path, "world")
     p.keys(
@@ -584,9 +538,9 @@ def _parse_world_section(p: _P, mp: MapSpec, events: Mapping[str, Delay], raw: A
         p.keys(e, ep, ("object", "state"))
         oid = e.get("object")
         if oid not in objects:
-            raise p.err(ep + ("object",), f"unknown object {_show(oid)} (world.objects has: {', '.join(objects)})")
+            raise p.err(ep + ("object",), f"unknown object {show(oid)} (world.objects has: {', '.join(objects)})")
         if e.get("state") not in objects[oid].states:
-            raise p.err(ep + ("state",), f"state {_show(e.get('state'))} is not one of {list(objects[oid].states)}")
+            raise p.err(ep + ("state",), f"state {show(e.get('state'))} is not one of {list(objects[oid].states)}")
         end.append(EndSpec(oid, e["state"]))
     intentions: dict[str, IntentionSpec] = {}
     if "intentions" in w:
@@ -718,7 +672,7 @@ def parse_world(doc: YamlDoc, events: Mapping[str, Delay]) -> WorldSpec | None:
         return None
     doc = expand_world_templates(doc)
     data = doc.data
-    p = _P(doc)
+    p = FieldReader(doc)
     events = dict(events)
     mp = parse_map(p, data["map"])
     if "world" not in data:

@@ -136,8 +136,8 @@ def _curses(pb: Any) -> int:  # pragma: no cover - needs a terminal (tested thro
 
 def run(args: argparse.Namespace) -> int:
     """Run ``comity replay``. Returns 0 (ok), 1 (a log differs or is incomplete) or 2 (bad input)."""
-    from game_server.replay import Playback
     from game_server.session_log import LogError, read_log
+    from human_client.playback import Playback
 
     if args.verify:
         return _verify(args)

@@ -18,6 +18,9 @@ def shipped_world_spec(name: str) -> WorldSpec:
         scenarios.errors.ScenarioError: if the file is invalid.
         ValueError: if the scenario has no world.
     """
-    from game_server.env import load_world_spec
+    from scenarios.loader import load_scenario
 
-    return load_world_spec(name)
+    world = load_scenario(name).world
+    if world is None:
+        raise ValueError(f"scenario {name!r} has no map/world sections")
+    return world

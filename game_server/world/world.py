@@ -547,6 +547,20 @@ class World:
 
     def state_hash(self) -> str:
         """A hex digest of the full state, both generators included."""
+        return self._digest(observations=True)
+
+    def trajectory_hash(self) -> str:
+        """A hex digest of what decides the trajectory: :meth:`state_hash` without the observation generator.
+
+        Everything is included (positions, objects and their timers, measures, rewards,
+        the world generator, queued chat) except the generator of the NPCs' noisy
+        observations, which hashes as unused: an NPC that observed (or did not) gives
+        the same hash. Session logs carry it after every tick; replay compares it.
+        """
+        return self._digest(observations=False)
+
+    def _digest(self, *, observations: bool) -> str:
+        obs = self._obs_rng if observations else None
         parts = (
             self.tick,
             self.done,
@@ -568,7 +582,7 @@ class World:
             self.measures.hash_tuple(),
             tuple(self._rewards),
             repr(self.rng.bit_generator.state),
-            repr(self._obs_rng.bit_generator.state) if self._obs_rng is not None else None,
+            repr(obs.bit_generator.state) if obs is not None else None,
             tuple(e.to_dict().__repr__() for e in self._pending),
         )
         return hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest()

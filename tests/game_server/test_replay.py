@@ -11,7 +11,7 @@ import pytest
 from serverkit import OVERRIDES, TIMEOUT, join, recv_until, send
 from websockets.exceptions import ConnectionClosed
 
-from game_server.replay import Playback, ReplayError, belief_lines, verify_log
+from game_server.replay import ReplayError, verify_log
 from game_server.session_log import read_log
 
 
@@ -120,32 +120,6 @@ def test_a_log_of_another_scenario_version_is_a_clear_mismatch(server_log: Path,
 
     with pytest.raises(ReplayError, match="scenario mismatch"):
         verify_log(_rewrite(server_log, tmp_path / "other.jsonl", rehash))
-
-
-def test_playback_steps_forward_and_back_and_draws_the_map(server_log: Path) -> None:
-    pb = Playback(read_log(server_log))
-    assert pb.current() is None
-    pb.step(3)
-    assert pb.current()["tick"] == 3
-    pb.step(-1)
-    assert pb.current()["tick"] == 2
-    screen = pb.screen(100, 30)
-    assert len(screen) == 30 and all(len(row) == 100 for row in screen)
-    assert any("#" in row for row in screen)
-    pb.seek_tick(10**9)
-    assert pb.at_end
-    assert "tick" in pb.plain_line()
-
-
-def test_the_belief_is_drawn_as_bars_with_the_true_intention_marked() -> None:
-    lines = belief_lines({"npc_0": {"exit": 0.75, "stay": 0.25}}, {"player_0": "exit"}, width=8)
-    assert lines[0] == "Belief of npc_0:"
-    assert lines[1].startswith("*exit") and lines[1].endswith("######")
-    assert lines[2].startswith(" stay") and "0.25" in lines[2]
-    decision = {"tick": 8, "action": "wait", "value": 77.0, "intentions": {"intent": {"exit": 0.9, "stay": 0.1}}}
-    lines = belief_lines({"npc_0": decision}, {"player_0": "stay"}, width=10)
-    assert lines[:3] == ["Belief of npc_0 (intent):", " exit       0.90 #########", "*stay       0.10 #"]
-    assert " NPC action: wait" in lines and not any("tick" in ln or "77" in ln for ln in lines)
 
 
 def test_the_server_test_kit_logs_replay_too(tmp_path: Path) -> None:
