@@ -16,7 +16,6 @@ The steps, each of which may raise a located :class:`~scenarios.errors.ScenarioE
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ from scenarios.model_section import parse_model
 from scenarios.schema_check import validate_doc
 from scenarios.source import YamlDoc, parse_yaml
 from scenarios.templating import expand_indices, index_values, substitute_parameters
+from scenarios.world_spec import WorldSpec, parse_world
 
 __all__ = [
     "DATA_DIR",
@@ -69,7 +69,7 @@ class Scenario:
         parameters: every parameter's final value (defaults with overrides applied).
         tick_hz: world ticks per second.
         model: the POGSMDP model.
-        world: the world spec (:class:`scenarios.world_spec.WorldSpec`) or ``None``.
+        world: the world spec, or ``None`` for a scenario without ``map:``/``world:``/``grounding:``.
         declared: the declared parameters (defaults, bounds, docs).
         overrides: the overrides that were applied, as given.
         doc: the scenario's description.
@@ -81,7 +81,7 @@ class Scenario:
     parameters: Mapping[str, Any]
     tick_hz: float
     model: POGSMDPModel
-    world: Any = None
+    world: WorldSpec | None = None
     declared: tuple[Parameter, ...] = ()
     overrides: Mapping[str, str] = field(default_factory=dict)
     doc: str = ""
@@ -278,17 +278,11 @@ def _tick_hz(doc: YamlDoc) -> float:
     return float(value)
 
 
-def _world(doc: YamlDoc, model: POGSMDPModel, values: Mapping[str, Any]) -> Any:
+def _world(doc: YamlDoc, model: POGSMDPModel, values: Mapping[str, Any]) -> WorldSpec | None:
     data = doc.data
     if not any(k in data for k in ("map", "world", "grounding")):
         return None
-    try:
-        mod = importlib.import_module("scenarios.world_spec")
-    except ModuleNotFoundError as e:
-        if e.name == "scenarios.world_spec":
-            return None
-        raise
     # the world section sees the final parameter values, not the declarations
     world_doc = YamlDoc(file=doc.file, data={**data, "parameters": dict(values)}, marks=doc.marks)
     events = {e.name: e.delay for e in model.events}
-    return mod.parse_world(world_doc, events)
+    return parse_world(world_doc, events)

@@ -171,7 +171,7 @@ def expand_indices(doc: YamlDoc, indices: Mapping[str, list[str]], root: PathT =
             for i, v in enumerate(node):
                 if isinstance(v, dict) and "for_each" in v:
                     ix = v["for_each"]
-                    if ix not in indices:
+                    if not isinstance(ix, str) or ix not in indices:
                         known = ", ".join(indices) or "none declared in model.indices"
                         raise doc.error(src + (i, "for_each"), f"unknown index {ix!r} (indices: {known})")
                     body = {k: w for k, w in v.items() if k != "for_each"}

@@ -34,7 +34,7 @@ class Event:
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict with ``type`` first; tuples become lists."""
         out: dict[str, Any] = {"type": self.type}
-        for name in self.__dataclass_fields__:  # type: ignore[attr-defined]
+        for name in self.__dataclass_fields__:
             v = getattr(self, name)
             out[name] = list(v) if isinstance(v, tuple) else v
         return out

@@ -113,7 +113,7 @@ class GameMap:
         self._fields: dict[str, list[int]] = {}
         self._cell_fields: dict[tuple[frozenset[int], frozenset[int]], list[int]] = {}
         #: padded local-view base arrays, keyed by (radius, objects' blocking states); see Grounder.local_view
-        self.view_cache: dict[tuple, object] = {}
+        self.view_cache: dict[tuple[int, tuple[bool, ...]], np.ndarray] = {}
 
     @classmethod
     def for_spec(cls, spec: MapSpec) -> GameMap:

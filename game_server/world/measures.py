@@ -34,6 +34,13 @@ class Measures:
 
     __slots__ = COUNTERS + ("deadlock", "stuck_ticks")
 
+    ticks_blocked: list[int]
+    ticks_blocking: list[int]
+    collisions_attempted: list[int]
+    personal_space_intrusions: list[int]
+    bumps: list[int]
+    moves: list[int]
+
     def __init__(self, n: int) -> None:
         for c in COUNTERS:
             setattr(self, c, [0] * n)
@@ -59,6 +66,6 @@ class Measures:
         """Counters of agent ``i``."""
         return {c: getattr(self, c)[i] for c in COUNTERS}
 
-    def hash_tuple(self) -> tuple:
+    def hash_tuple(self) -> tuple[object, ...]:
         """State for hashing."""
         return tuple(tuple(getattr(self, c)) for c in COUNTERS) + (self.deadlock, self.stuck_ticks)

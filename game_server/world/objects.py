@@ -11,7 +11,8 @@ delay has elapsed). A counter that ``serves`` a region starts a service timer
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -123,18 +124,18 @@ class TimedObject:
             return self._timers[self.state].to_state
         return None
 
-    def to_dict(self, map_xy: object) -> dict:
+    def to_dict(self, map_xy: Callable[[int], tuple[int, int]]) -> dict[str, Any]:
         """Snapshot entry: ``{id, kind, state, cells, timer_visible, [seconds_left]}``."""
-        xy = map_xy  # callable: index -> (x, y)
-        d = {
+        xy = map_xy
+        d: dict[str, Any] = {
             "id": self.id,
             "kind": self.spec.kind,
             "state": self.state,
-            "cells": [list(xy(c)) for c in self.cells],  # type: ignore[operator]
+            "cells": [list(xy(c)) for c in self.cells],
             "timer_visible": self.spec.timer_visible,
         }
         return d
 
-    def hash_tuple(self) -> tuple:
+    def hash_tuple(self) -> tuple[object, ...]:
         """State for hashing."""
         return (self.id, self.state, self.entered_tick, self.fire_tick, self.serving, self.serve_tick)

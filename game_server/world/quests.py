@@ -8,7 +8,7 @@ world's outcome always records it.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -49,7 +49,7 @@ def goal_holds(world: World, index: int) -> bool:
     return a.cell in world.map.regions[g.target]
 
 
-def quest_dict(goal: GoalSpec | None, intention: str | None) -> dict | None:
+def quest_dict(goal: GoalSpec | None, intention: str | None) -> dict[str, Any] | None:
     """What the quest log shows: ``{"goal", "text", "kind", "target", "check"}``."""
     if goal is None:
         return None

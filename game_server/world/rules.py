@@ -76,7 +76,9 @@ def resolve_moves(
     return final, blocked
 
 
-def _chain(cells: list[int], want: list[int], moving: list[bool], occ: dict[int, int], blocked: list) -> None:
+def _chain(
+    cells: list[int], want: list[int], moving: list[bool], occ: dict[int, int], blocked: list[tuple[int, int, int, str]]
+) -> None:
     """Rule 3: stop movers whose target's occupant does not move, until stable."""
     changed = True
     while changed:

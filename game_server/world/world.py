@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Mapping
+from typing import Any, SupportsIndex, SupportsInt
 
 import numpy as np
 
@@ -47,7 +48,8 @@ __all__ = ["World", "WorldError", "MAX_TEXT"]
 #: Longest chat or emote text accepted.
 MAX_TEXT = 500
 
-_ACTIONS = tuple(Action)
+#: The ints ``World.step`` accepts for an action.
+_ACTION_VALUES = frozenset(int(a) for a in Action)
 
 
 class WorldError(ValueError):
@@ -161,7 +163,7 @@ class World:
         tick = self.tick + 1
         agents = self.agents
         n = len(agents)
-        acts = [0] * n
+        acts = [Action.STAY] * n
         index = self._index
         for aid, act in actions.items():  # all checked before anything changes
             i = index.get(aid)
@@ -176,16 +178,16 @@ class World:
         blocked_cells = self._blocked_cells
         xy = self.map.xy
         for i in range(n):
-            a = acts[i]
-            if a == 0:
+            act = acts[i]
+            if act is Action.STAY:
                 continue
-            if a == 5:
+            if act is Action.INTERACT:
                 events.append(self._interact(i, tick))
                 continue
-            j = step_to[cells[i]][a]
+            j = step_to[cells[i]][act]
             if j < 0 or j in blocked_cells:
                 self.measures.bumps[i] += 1
-                events.append(Bumped(tick, agents[i].id, self._target_xy(cells[i], a), self._obstacle(cells[i], a)))
+                events.append(Bumped(tick, agents[i].id, self._target_xy(cells[i], act), self._obstacle(cells[i], act)))
                 continue
             want[i] = j
         final, blocked = resolve_moves(cells, want, self.rng)
@@ -229,32 +231,33 @@ class World:
         self._check_end(tick, moved, stuck, events)
         return events
 
-    def _action(self, aid: str, act: Action | int | str) -> int:
+    def _action(self, aid: str, act: object) -> Action:
         if isinstance(act, int) and not isinstance(act, bool):
-            if 0 <= act <= 5:
-                return int(act)
+            if act in _ACTION_VALUES:
+                return Action(act)
         elif isinstance(act, str):
             a = ACTION_NAMES.get(act.lower())
             if a is not None:
-                return int(a)
-        elif not isinstance(act, bool):
-            try:  # numpy integers
-                v = int(act)  # type: ignore[call-overload]
-                if 0 <= v <= 5 and v == act:
-                    return v
+                return a
+        elif isinstance(act, SupportsInt | SupportsIndex):  # numpy integers
+            try:
+                v = int(act)
             except (TypeError, ValueError):
                 pass
+            else:
+                if v in _ACTION_VALUES and v == act:
+                    return Action(v)
         raise WorldError(
             f"unknown action {act!r} for agent {aid!r} (expected 0-5 or one of: stay, north, south, east, west, "
             f"interact, n, s, e, w)"
         )
 
-    def _target_xy(self, cell: int, a: int) -> tuple[int, int]:
+    def _target_xy(self, cell: int, a: Action) -> tuple[int, int]:
         x, y = self.map.xy(cell)
-        dx, dy = DELTAS[Action(a)]
+        dx, dy = DELTAS[a]
         return x + dx, y + dy
 
-    def _obstacle(self, cell: int, a: int) -> str:
+    def _obstacle(self, cell: int, a: Action) -> str:
         j = self.map.step_to[cell][a]
         if j < 0:
             x, y = self._target_xy(cell, a)
@@ -443,7 +446,7 @@ class World:
         """
         return self.agent(agent_id).cell in self.map.regions[region]
 
-    def quest(self, agent_id: str) -> dict | None:
+    def quest(self, agent_id: str) -> dict[str, Any] | None:
         """The agent's goal as its quest log shows it (``{"goal", "text", ...}``), or ``None``.
 
         Raises:
@@ -458,7 +461,7 @@ class World:
 
         return ["".join(TILES[t][1] for t in row) for row in self.spec.map.tiles]
 
-    def snapshot(self) -> dict:
+    def snapshot(self) -> dict[str, Any]:
         """JSON-able state: ``{tick, done, entities: [{id, name, role, pos, glyph}], objects: [...]}``.
 
         Quests are not included (each person sees only their own: :meth:`quest`).
@@ -501,7 +504,7 @@ class World:
         """Reward accumulated so far per agent (the goal reward is added when the episode ends)."""
         return {a.id: self._rewards[a.index] for a in self.agents}
 
-    def outcome(self) -> dict:
+    def outcome(self) -> dict[str, Any]:
         """Per-agent true goals and results (the log always records the hidden intentions).
 
         Returns:
@@ -528,7 +531,7 @@ class World:
             },
         }
 
-    def metrics(self) -> dict:
+    def metrics(self) -> dict[str, Any]:
         """Social measures: ``{"agents": {id: {goal_reached, tick_reached, reward, ticks_blocked,
         ticks_blocking, collisions_attempted, personal_space_intrusions, bumps, moves}},
         "episode": {deadlock, ticks, reason}}``."""

@@ -404,7 +404,6 @@ class PerseusSolver(_PointBased):
             old_vals = vals
             lower, vals, complete = perseus_stage(prep, Bs, lower, vals, rng, self.batch, t0 + time_limit)
             improvement = float(np.max(vals - old_vals))
-            todo = np.zeros(0) if complete else np.ones(1)
             stages += 1
             now = time.perf_counter()
             lo = lower.value(prep.initial)
@@ -415,8 +414,8 @@ class PerseusSolver(_PointBased):
                     f"perseus: stage {stages}, {now - t0:.1f}s, lower {lo:.6g}, vectors {len(lower)}, "
                     f"points {B.shape[0]}"
                 )
-            if todo.size == 0 and improvement < precision * (1.0 - g):
-                # A stage can end early without touching most points; check them all.
+            if complete and improvement < precision * (1.0 - g):
+                # A stage can end early (at the deadline) without touching most points; check them all.
                 alphas, acts, bvals = backup_points(prep, Bs, lower)
                 up = bvals > vals + precision * (1.0 - g)
                 if not up.any():
