@@ -162,7 +162,7 @@ class ComityParallelEnv(ParallelEnv):
         infos = {a: {"tick": 0} for a in self.agents}
         return obs, infos
 
-    def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+    def step(self, actions: Mapping[str, int | np.integer]) -> tuple[dict, dict, dict, dict, dict]:
         """One world tick: the given agents' actions plus the scripted seats'.
 
         Args:
@@ -182,7 +182,7 @@ class ComityParallelEnv(ParallelEnv):
         if not self.agents:
             return {}, {}, {}, {}, {}
         agents = self.agents
-        moves: dict[str, Any] = {a: int(v) for a, v in actions.items() if a in self._alive}
+        moves: dict[str, Action | int | str] = {a: int(v) for a, v in actions.items() if a in self._alive}
         rng = self._ctl_rng
         for sid, c in self._controllers.items():
             moves[sid] = c.act(w, rng)

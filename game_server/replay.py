@@ -27,6 +27,9 @@ from typing import Any, Final
 
 from game_server.jsonable import json_safe
 from game_server.session_log import SessionLogContents, read_log
+from game_server.world import World, WorldError
+from scenarios.errors import ScenarioError
+from scenarios.loader import Scenario, load_scenario
 
 __all__ = [
     "Mismatch",
@@ -134,7 +137,7 @@ def _line_numbers(contents: SessionLogContents) -> list[int]:
     return out
 
 
-def load_world_for(contents: SessionLogContents, scenario_path: str | None = None) -> tuple[Any, Any]:
+def load_world_for(contents: SessionLogContents, scenario_path: str | None = None) -> tuple[Scenario, World]:
     """Rebuild the scenario and a fresh World exactly as the log's header describes.
 
     Args:
@@ -148,10 +151,6 @@ def load_world_for(contents: SessionLogContents, scenario_path: str | None = Non
         ReplayError: if the log has no header, the scenario cannot be loaded, it has no
             world, or its content hash differs from the header's.
     """
-    from game_server.world import World
-    from scenarios.errors import ScenarioError
-    from scenarios.loader import load_scenario
-
     header = contents.header
     if header is None:
         raise ReplayError(contents.path, "the log has no header")
@@ -215,8 +214,6 @@ def verify_log(path: str | Path, *, scenario_path: str | None = None) -> VerifyR
         LogError: if a line other than a cut last line is not a JSON object.
         OSError: if the file cannot be read.
     """
-    from game_server.world import WorldError
-
     contents = read_log(path)
     _sc, world = load_world_for(contents, scenario_path)
     header = contents.header or {}

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -63,7 +64,7 @@ class POMDP:
     initial: np.ndarray
     R_detail: tuple[sp.csr_array, ...] | None = None
     #: Free-form provenance: the file it came from, the compiler's state-variable map, etc.
-    meta: dict = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -78,7 +79,7 @@ class POMDP:
         discount: float,
         initial: object | None = None,
         R_detail: Sequence[object] | None = None,
-        meta: dict | None = None,
+        meta: dict[str, Any] | None = None,
         validate: bool = True,
     ) -> POMDP:
         """Convert inputs to the canonical types and (by default) validate.
@@ -201,7 +202,7 @@ class POMDP:
             raise ModelError(f"initial belief sums to {b.sum():.6g}, not 1")
 
     # ------------------------------------------------------------------ comparison
-    def equals(self, other: POMDP, atol: float = 1e-9) -> bool:
+    def equals(self, other: object, atol: float = 1e-9) -> bool:
         """Whether two models have the same names, dynamics, rewards, discount and start.
 
         ``R_detail`` is compared only when both models carry it.
@@ -219,8 +220,11 @@ class POMDP:
         for a in range(self.n_actions):
             if abs(self.T[a] - other.T[a]).max() > atol or abs(self.O[a] - other.O[a]).max() > atol:
                 return False
-            both = self.R_detail is not None and other.R_detail is not None
-            if both and abs(self.R_detail[a] - other.R_detail[a]).max() > atol:
+            if (
+                self.R_detail is not None
+                and other.R_detail is not None
+                and abs(self.R_detail[a] - other.R_detail[a]).max() > atol
+            ):
                 return False
         return True
 

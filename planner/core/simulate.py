@@ -19,7 +19,7 @@ the linear system of the Markov chain the policy induces on them.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.sparse as sp
@@ -72,7 +72,7 @@ class EvaluationResult:
         """The standard error of the mean."""
         return self.std / np.sqrt(self.n) if self.n else float("nan")
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """A JSON-ready summary (without the per-episode returns)."""
         return {
             "episodes": self.n,

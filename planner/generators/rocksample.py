@@ -31,10 +31,8 @@ from planner.core.pomdp import POMDP
 __all__ = ["ROCKSAMPLE_7_8", "rocksample"]
 
 #: Rock positions ``(x, y)`` and start of the RockSample(7, 8) instance used across the literature.
-ROCKSAMPLE_7_8 = {
-    "rocks": ((2, 0), (0, 1), (3, 1), (6, 3), (2, 4), (3, 4), (5, 5), (1, 6)),
-    "start": (0, 3),
-}
+_ROCKS_7_8: tuple[tuple[int, int], ...] = ((2, 0), (0, 1), (3, 1), (6, 3), (2, 4), (3, 4), (5, 5), (1, 6))
+ROCKSAMPLE_7_8 = {"rocks": _ROCKS_7_8, "start": (0, 3)}
 
 
 def rocksample(
@@ -68,7 +66,7 @@ def rocksample(
         raise ModelError(f"RockSample needs n >= 1 and 0 <= k <= min(n*n, 16), got n={n}, k={k}")
     if rocks is None:
         if (n, k) == (7, 8):
-            rocks = ROCKSAMPLE_7_8["rocks"]
+            rocks = _ROCKS_7_8
         else:
             gen = rng if rng is not None else np.random.default_rng(0)
             cells = gen.choice(n * n, size=k, replace=False)
@@ -78,9 +76,9 @@ def rocksample(
         raise ModelError(f"RockSample({n}, {k}) needs {k} distinct rock positions, got {rocks}")
     if start is None:
         start = (0, n // 2)
-    for what, (x, y) in [("start", start), *(("rock", r) for r in rocks)]:
-        if not (0 <= x < n and 0 <= y < n):
-            raise ModelError(f"{what} position {(x, y)} is off the {n}x{n} grid")
+    for what, (cx, cy) in [("start", start), *(("rock", r) for r in rocks)]:
+        if not (0 <= cx < n and 0 <= cy < n):
+            raise ModelError(f"{what} position {(cx, cy)} is off the {n}x{n} grid")
     B = 1 << k
     N = n * n * B
     S = N + 1

@@ -209,7 +209,7 @@ class _PolicyXML:
             cur["entries"].append((int(parts[0]), v))  # type: ignore[attr-defined]
             self.text = []
         elif tag in ("Vector", "SparseVector") and cur is not None:
-            line = int(cur["line"])  # type: ignore[arg-type]
+            line = int(cur["line"])  # type: ignore[call-overload]
             if self.length < 0:
                 raise self.fail("vector before vectorLength is known", line, 1)
             if tag == "Vector":
@@ -223,7 +223,7 @@ class _PolicyXML:
                     if k >= self.length:
                         raise self.fail(f"<Entry> index {k} is out of range (vectorLength {self.length})", line, 1)
                     vec[k] = v
-            self.actions.append(int(cur["action"]))  # type: ignore[arg-type]
+            self.actions.append(int(cur["action"]))  # type: ignore[call-overload]
             self.vectors.append(vec)
             self.cur = None
 

@@ -315,7 +315,7 @@ class _Parser:
                 self.index[kind] = {}
             else:
                 self.names[kind] = tuple(v)  # type: ignore[arg-type]
-                self.index[kind] = {n: k for k, n in enumerate(v)}  # type: ignore[arg-type]
+                self.index[kind] = {n: k for k, n in enumerate(self.names[kind])}
             self.sizes[kind] = len(self.names[kind])
         S, A, Z = self.sizes["state"], self.sizes["action"], self.sizes["observation"]
         if A * S * S * Z >= 2**62:
@@ -584,7 +584,7 @@ class _Parser:
         except ModelError as e:
             raise ModelError(f"{self.file}: {e}") from None
 
-    def _rewards(self, T: list[sp.csr_array], O: list[sp.csr_array]) -> tuple[np.ndarray, list | None]:
+    def _rewards(self, T: list[sp.csr_array], O: list[sp.csr_array]) -> tuple[np.ndarray, list[np.ndarray] | None]:
         A, S, Z = self.sizes["action"], self.sizes["state"], self.sizes["observation"]
         r_idx = self.R.single_index()[2:]
         if np.all(r_idx == -1) and all(np.all(c[2:] == -1) for c, _, _ in self.R.blocks):
@@ -628,7 +628,7 @@ class _Parser:
             avg = np.where(wsum > 0, mean / np.where(wsum > 0, wsum, 1.0), 0.0)
         dev = np.abs(r - avg[row])
         if not np.any(dev > 1e-9 * np.maximum(1.0, np.abs(r))):
-            R = np.zeros(A * S)
+            R: np.ndarray = np.zeros(A * S)
             R[row] = r
             return R.reshape(A, S), None
         R = mean.reshape(A, S)

@@ -195,11 +195,12 @@ def event_chain(
     Raises:
         ModelError: if the fit fails (for example ``dt`` too coarse for the delay).
     """
+    ph: DiscretePH | None
     if time_model == "memoryless":
         if event.memoryless is not None:
             p = 1.0 - (1.0 - event.memoryless.probability) ** (dt / event.memoryless.per)
             ph = DiscretePH.geometric(min(max(p, 1e-12), 1.0))
-            mean = float(event.delay.mean())  # type: ignore[attr-defined]
+            mean = float(event.delay.mean())
             report: dict[str, Any] = {
                 "method": "memoryless-declared",
                 "n_phases": 1,

@@ -36,8 +36,12 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+#: What the parser builds before binding: ``(kind, *parts)`` tuples nested.
+RawTree = tuple[Any, ...]
 
 __all__ = [
     "And",
@@ -136,7 +140,7 @@ class _Parser:
             got = "end of expression" if k == "end" else repr(v)
             raise ExprError(f"expected {value!r}, got {got} in {self.text!r}", p)
 
-    def parse(self) -> tuple:
+    def parse(self) -> RawTree:
         if self.peek()[0] == "end":
             raise ExprError("empty expression", 0)
         node = self.or_()
@@ -145,27 +149,27 @@ class _Parser:
             raise ExprError(f"unexpected {v!r} in {self.text!r}", p)
         return node
 
-    def or_(self) -> tuple:
+    def or_(self) -> RawTree:
         p = self.peek()[2]
         items = [self.and_()]
         while self.accept("or"):
             items.append(self.and_())
         return items[0] if len(items) == 1 else ("or", items, p)
 
-    def and_(self) -> tuple:
+    def and_(self) -> RawTree:
         p = self.peek()[2]
         items = [self.not_()]
         while self.accept("and"):
             items.append(self.not_())
         return items[0] if len(items) == 1 else ("and", items, p)
 
-    def not_(self) -> tuple:
+    def not_(self) -> RawTree:
         p = self.peek()[2]
         if self.accept("not"):
             return ("not", self.not_(), p)
         return self.compare()
 
-    def compare(self) -> tuple:
+    def compare(self) -> RawTree:
         p = self.peek()[2]
         left = self.sum_()
         k, v, _ = self.peek()
@@ -187,7 +191,7 @@ class _Parser:
             return ("in", left, names, p)
         return left
 
-    def sum_(self) -> tuple:
+    def sum_(self) -> RawTree:
         p = self.peek()[2]
         node = self.product()
         while True:
@@ -198,7 +202,7 @@ class _Parser:
             else:
                 return node
 
-    def product(self) -> tuple:
+    def product(self) -> RawTree:
         p = self.peek()[2]
         node = self.unary()
         while True:
@@ -209,13 +213,13 @@ class _Parser:
             else:
                 return node
 
-    def unary(self) -> tuple:
+    def unary(self) -> RawTree:
         p = self.peek()[2]
         if self.accept("-"):
             return ("neg", self.unary(), p)
         return self.atom()
 
-    def atom(self) -> tuple:
+    def atom(self) -> RawTree:
         k, v, p = self.take()
         if k == "num":
             return ("num", float(v), p)
@@ -242,7 +246,7 @@ class _Parser:
         raise ExprError(f"expected a name, number or '(' but got {got} in {self.text!r}", p)
 
 
-def parse(text: str) -> tuple:
+def parse(text: str) -> RawTree:
     """Parse expression text into a raw (unbound) tree.
 
     Args:
@@ -352,7 +356,7 @@ class _Env:
     indices: Mapping[str, Sequence[str]]
 
 
-def _subst(raw: tuple, index: str, value: str) -> tuple:
+def _subst(raw: RawTree, index: str, value: str) -> RawTree:
     tag = raw[0]
     if tag == "name":
         return ("name", raw[1].replace("{" + index + "}", value), raw[2])
@@ -401,7 +405,7 @@ def _as_num(node: Expr, pos: int) -> Expr:
     raise ExprError(f"variable {node.name!r} has non-numeric values; compare it with a value instead", pos)
 
 
-def _bind(raw: tuple, env: _Env) -> Expr:
+def _bind(raw: RawTree, env: _Env) -> Expr:
     tag, pos = raw[0], raw[-1]
     if tag == "num":
         return Const(float(raw[1]))
@@ -477,7 +481,7 @@ def _bind(raw: tuple, env: _Env) -> Expr:
     raise AssertionError(tag)  # pragma: no cover
 
 
-def _bind_side(raw: tuple, other: tuple, env: _Env) -> Expr:
+def _bind_side(raw: RawTree, other: RawTree, env: _Env) -> Expr:
     """Bind one side of a comparison; a bare name may be a value of the other side's variable."""
     if raw[0] in ("name", "num") and other[0] == "name" and other[1] in env.names:
         name = raw[1] if raw[0] == "name" else _numeral(raw[1])
@@ -501,7 +505,7 @@ def _numeral(x: float) -> str:
 
 
 def bind(
-    raw: tuple,
+    raw: RawTree,
     variables: Mapping[str, Sequence[str]],
     *,
     params: Mapping[str, float] | None = None,

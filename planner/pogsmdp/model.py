@@ -42,6 +42,7 @@ from typing import Literal
 
 from planner.core.errors import ModelError
 from planner.pogsmdp.expr import Const, Expr
+from planner.timing.delays import Delay
 
 __all__ = [
     "Action",
@@ -179,7 +180,7 @@ class Event:
 
     name: str
     enabled: Expr
-    delay: object
+    delay: Delay
     effects: tuple[Effect, ...]
     priority: int = 0
     agent: str | None = None

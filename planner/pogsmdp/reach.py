@@ -37,7 +37,17 @@ from planner.core.errors import ModelError
 from planner.pogsmdp.expr import Expr, evaluate, evaluate_number
 from planner.pogsmdp.model import Action, Effect, Event, POGSMDPModel
 
-__all__ = ["BRANCH_BUDGET", "Chain", "MERGE_AT", "Reachable", "initial_rows", "prepare", "reachable", "step_rows"]
+__all__ = [
+    "BRANCH_BUDGET",
+    "Chain",
+    "MERGE_AT",
+    "PreparedModel",
+    "Reachable",
+    "initial_rows",
+    "prepare",
+    "reachable",
+    "step_rows",
+]
 
 #: Branch probabilities below this are dropped.
 EPS = 1e-12
@@ -134,7 +144,7 @@ def _assign(rows: np.ndarray, assign: Sequence[tuple[int, int | Expr]], V: int, 
             rows[:, var] = v
 
 
-def _apply_effects(b: _Branches, effects: Sequence[Effect], mask: np.ndarray, c: _Compiled) -> _Branches:
+def _apply_effects(b: _Branches, effects: Sequence[Effect], mask: np.ndarray, c: PreparedModel) -> _Branches:
     """Apply conditional effects to the branches where ``mask`` holds."""
     if not effects or not mask.any():
         return b
@@ -190,8 +200,8 @@ MERGE_AT = 1_500_000
 
 
 @dataclass(frozen=True, slots=True)
-class _Compiled:
-    """The model's parts in the form the step needs."""
+class PreparedModel:
+    """The model's parts in the form the step needs (what :func:`prepare` returns)."""
 
     V: int
     sizes: np.ndarray  # variable domain sizes
@@ -204,7 +214,7 @@ class _Compiled:
     mult: np.ndarray | None  # key multipliers for rows + 1 (None: keys would overflow int64)
 
 
-def prepare(model: POGSMDPModel, chains: Sequence[Chain]) -> _Compiled:
+def prepare(model: POGSMDPModel, chains: Sequence[Chain]) -> PreparedModel:
     """Bundle a model and its event chains for :func:`step_rows`.
 
     Args:
@@ -231,7 +241,7 @@ def prepare(model: POGSMDPModel, chains: Sequence[Chain]) -> _Compiled:
         mult = np.ones(len(radices), dtype=np.int64)
         for i in range(len(radices) - 2, -1, -1):
             mult[i] = mult[i + 1] * radices[i + 1]
-    return _Compiled(
+    return PreparedModel(
         V=len(model.variables),
         sizes=np.array([len(v.values) for v in model.variables], dtype=np.int64),
         numbers=tuple(numbers),
@@ -244,7 +254,7 @@ def prepare(model: POGSMDPModel, chains: Sequence[Chain]) -> _Compiled:
     )
 
 
-def _start_clocks(c: _Compiled, b: _Branches, initial: bool = False) -> _Branches:
+def _start_clocks(c: PreparedModel, b: _Branches, initial: bool = False) -> _Branches:
     """Restart step: enabled events get (or keep) a clock; disabled ones have none."""
     V = c.V
     live = ~evaluate(c.terminal, b.rows[:, :V])
@@ -274,7 +284,7 @@ def _start_clocks(c: _Compiled, b: _Branches, initial: bool = False) -> _Branche
     return b
 
 
-def step_rows(c: _Compiled, rows: np.ndarray, action: Action, *, merge: bool = True) -> _Branches:
+def step_rows(c: PreparedModel, rows: np.ndarray, action: Action, *, merge: bool = True) -> _Branches:
     """One step of ``dt`` from each row under ``action``.
 
     Args:
@@ -298,9 +308,9 @@ def step_rows(c: _Compiled, rows: np.ndarray, action: Action, *, merge: bool = T
     # 2. clocks of events the action disabled are discarded
     for e, ev in enumerate(c.events):
         col = V + e
-        running = b.rows[:, col] > 0
-        if running.any():
-            off = running & ~evaluate(ev.enabled, b.rows[:, :V])
+        on = b.rows[:, col] > 0
+        if on.any():
+            off = on & ~evaluate(ev.enabled, b.rows[:, :V])
             b.rows[off, col] = 0
     # 3. advance every running clock and fire the expired ones, by priority
     for e in c.order:
@@ -338,7 +348,7 @@ def step_rows(c: _Compiled, rows: np.ndarray, action: Action, *, merge: bool = T
     return _merge(b, c.mult) if merge else b
 
 
-def initial_rows(model: POGSMDPModel, c: _Compiled) -> tuple[np.ndarray, np.ndarray]:
+def initial_rows(model: POGSMDPModel, c: PreparedModel) -> tuple[np.ndarray, np.ndarray]:
     """The initial distribution: product of the variables' priors, clocks started.
 
     Returns:
@@ -413,7 +423,7 @@ class _Interner:
             return self._intern_dict(rows)
         keys = rows.astype(np.int64) @ self.mult
         uk, first, inv = np.unique(keys, return_index=True, return_inverse=True)
-        pos = np.searchsorted(self.keys, uk)
+        pos = np.asarray(np.searchsorted(self.keys, uk))
         found = np.zeros(uk.size, dtype=bool)
         inside = pos < self.keys.size
         found[inside] = self.keys[pos[inside]] == uk[inside]
@@ -453,7 +463,7 @@ class _Interner:
 
 def reachable(
     model: POGSMDPModel,
-    c: _Compiled,
+    c: PreparedModel,
     *,
     chunk: int | None = None,
     max_states: int | None = None,
@@ -488,7 +498,7 @@ def reachable(
     first_id = 0
     level = 0
     adaptive = chunk is None
-    size = 1024 if adaptive else int(chunk)
+    size = 1024 if chunk is None else int(chunk)
     while frontier.shape[0]:
         next_parts: list[np.ndarray] = []
         lo = 0

@@ -531,7 +531,7 @@ class ErlangMixture(Delay):
         for name, raw in (("weights", weights), ("k", k), ("means", means)):
             if isinstance(raw, str | bytes | Mapping) or not hasattr(raw, "__iter__"):
                 raise ModelError(f"erlang_mixture delay: {name} must be a list of numbers, got {raw!r}")
-            lists[name] = list(raw)  # type: ignore[call-overload]
+            lists[name] = list(raw)
         sizes = {name: len(v) for name, v in lists.items()}
         if len(set(sizes.values())) != 1 or sizes["weights"] == 0:
             raise ModelError(
@@ -723,10 +723,10 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
             samples = values[0]
             if isinstance(samples, str | bytes | Mapping) or not hasattr(samples, "__iter__"):
                 raise ModelError(f"empirical delay: samples must be a list of numbers, got {samples!r}")
-            return Empirical(tuple(samples))  # type: ignore[arg-type]
+            return Empirical(tuple(samples))
         if dist == "erlang_mixture":
             return ErlangMixture(*values)
-        return cls(*values)  # type: ignore[call-arg]
+        return cls(*values)
     except DelaySpecError:
         raise
     except ModelError as exc:

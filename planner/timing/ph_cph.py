@@ -55,7 +55,7 @@ def _erlang_mixture(mean: float, scv: float, max_phases: int) -> tuple[Continuou
     q = (k * c - math.sqrt(max(0.0, k * (1.0 + c) - k * k * c))) / (1.0 + c)
     q = min(max(q, 0.0), 1.0)
     mu = (k - q) / mean
-    return _erlang_chain(np.full(k, mu), (1.0 - q, q)), "cph-erlang-mixture", ""
+    return _erlang_chain(np.full(int(k), mu), (1.0 - q, q)), "cph-erlang-mixture", ""
 
 
 def _coxian2_three(mu1: float, mu2: float, mu3: float) -> ContinuousPH | None:
@@ -155,7 +155,7 @@ def _fit_ec(delay: Delay, max_phases: int) -> tuple[ContinuousPH, str, str]:
         if not (0.0 < p <= 1.0):
             continue
         for n in range(2, max_phases + 1):
-            ph = _ec_for(*(mu / p for mu in mus), n)
+            ph = _ec_for(mus[0] / p, mus[1] / p, mus[2] / p, n)
             if ph is None:
                 continue
             full = ph if p == 1.0 else ContinuousPH(ph.alpha * p, ph.S)

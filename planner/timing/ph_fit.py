@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import scipy.optimize
@@ -260,7 +260,16 @@ def _ks(delay: Delay, ph: DiscretePH, dt: float, shift: float = 0.0) -> float:
     return float(np.max(np.abs((1.0 - surv[1 : n_hi + 1]) - _grid_cdf(delay, n, dt, shift))))
 
 
-def _moment_fields(delay: Delay, fit_mean: float, fit_var: float) -> dict[str, float]:
+class _MomentFields(TypedDict):
+    target_mean: float
+    target_var: float
+    fit_mean: float
+    fit_var: float
+    mean_error: float
+    var_error: float
+
+
+def _moment_fields(delay: Delay, fit_mean: float, fit_var: float) -> _MomentFields:
     """The :class:`PhaseFit` fields that compare a fit's mean and variance with the delay's."""
     tm, tv = delay.mean(), delay.var()
     return {
@@ -485,6 +494,8 @@ def _ml_refine(pmf: np.ndarray, start: DiscretePH, K: int) -> DiscretePH:
         for x, f in ((x0, f0), (res.x, float(res.fun))):
             if f < best_f:
                 best_x, best_f = x, f
+    if best_x is None:
+        raise ModelError("the maximum-likelihood fit had no start point")
     a, p = unpack(best_x)
     return _chain_general(a, p)
 

@@ -102,8 +102,8 @@ class DiscretePH:
         T = np.clip(T, 0.0, None)
         rows = T.sum(axis=1)
         if np.any(rows > 1.0 + PROB_TOLERANCE):
-            i = int(np.argmax(rows))
-            raise ModelError(f"DiscretePH.T row {i} sums to {rows[i]!r} > 1")
+            r = int(np.argmax(rows))
+            raise ModelError(f"DiscretePH.T row {r} sums to {rows[r]!r} > 1")
         over = rows > 1.0
         if np.any(over):
             T[over] /= rows[over, None]
@@ -393,8 +393,8 @@ class ContinuousPH:
             raise ModelError(f"ContinuousPH.S[{i}, {i}] = {diag[i]!r} must be < 0")
         off = S - np.diag(diag)
         if np.any(off < -PROB_TOLERANCE * np.abs(diag).max()):
-            i, j = np.unravel_index(int(np.argmin(off)), off.shape)
-            raise ModelError(f"ContinuousPH.S[{i}, {j}] = {S[i, j]!r} is a negative rate")
+            r, c = (int(x) for x in np.unravel_index(int(np.argmin(off)), off.shape))
+            raise ModelError(f"ContinuousPH.S[{r}, {c}] = {S[r, c]!r} is a negative rate")
         S = np.diag(diag) + np.clip(off, 0.0, None)
         rows = S.sum(axis=1)
         if np.any(rows > PROB_TOLERANCE * np.abs(diag)):

@@ -332,7 +332,7 @@ class DelayFit:
         """A JSON-ready summary: every field, the delay spec, and the interval as a list."""
         params = {k: (list(v) if isinstance(v, list | tuple) else float(v)) for k, v in self.params.items()}
         if self.family == "empirical":
-            params = {"tail_mean": params.get("tail_mean"), "points": len(self.params.get("samples", []))}  # type: ignore[arg-type]
+            params = {"tail_mean": params.get("tail_mean"), "points": len(self.params.get("samples", []))}  # type: ignore[arg-type,dict-item]
 
         def num(x: float | None) -> float | None:
             return None if x is None or not math.isfinite(x) else float(x)

@@ -248,7 +248,9 @@ _FIRE = Chain(alpha=np.ones(1), T=np.zeros((1, 1)), exit=np.ones(1), start=np.on
 _HOLD = Chain(alpha=np.ones(1), T=np.ones((1, 1)), exit=np.zeros(1), start=np.ones(1))
 
 
-def _person_reward(model: POGSMDPModel, person: str, g: JointGraph, npc_acts: np.ndarray, names: list[str]) -> list:
+def _person_reward(
+    model: POGSMDPModel, person: str, g: JointGraph, npc_acts: np.ndarray, names: list[str]
+) -> list[np.ndarray]:
     """Per variant, the person's expected reward ``(N,)`` at each joint state."""
     V = len(model.variables)
     x = g.rows[:, :V]
@@ -424,8 +426,8 @@ def verify(
     # map each modelled node to its choice node
     index = {(gc.rows[i].tobytes(), int(gc.bids[i])): i for i in range(gc.n)}
     pm = np.full(gm.n, -1, dtype=np.int64)
-    for i in np.flatnonzero(live_m):
-        pm[i] = index[(proj[i].astype(np.int32).tobytes(), int(gm.bids[i]))]
+    for node in np.flatnonzero(live_m):
+        pm[node] = index[(proj[node].astype(np.int32).tobytes(), int(gm.bids[node]))]
 
     gamma = model.discount if discount is None else float(discount)
     sweeps = H if gamma >= 1.0 else 50 * H
@@ -479,18 +481,25 @@ def verify(
     deviations = _deviations(
         model, gm, live_idx, w, agree_here, regret, pr * ~ok, Qm, scale, choice_names, acts_m, names, top
     )
-    v_ref = harm = None
+    v_ref: float | None = None
+    harm: float | None = None
     if harm_threshold is not None:
         v_ref = reference_value(
             model, person, dt, harm_reference, world_max_phases=world_max_phases, horizon=H, discount=gamma
         )
         harm = v_ref - v_model
-    acceptable = bool(agreement >= agreement_threshold and gain < epsilon and (harm is None or harm < harm_threshold))
+    acceptable = bool(
+        agreement >= agreement_threshold
+        and gain < epsilon
+        and (harm is None or harm_threshold is None or harm < harm_threshold)
+    )
     audit = npc.audit()
     failed = [
         f"agreement {agreement:.4f} < {agreement_threshold:g}" if agreement < agreement_threshold else "",
         f"gain {gain:.3f} >= epsilon {epsilon:g}" if gain >= epsilon else "",
-        f"harm {harm:.3f} >= {harm_threshold:g}" if harm is not None and harm >= harm_threshold else "",
+        f"harm {harm:.3f} >= {harm_threshold:g}"
+        if harm is not None and harm_threshold is not None and harm >= harm_threshold
+        else "",
     ]
     notes = tuple(
         [f"not acceptable: {'; '.join(f for f in failed if f)}"] * (not acceptable)

@@ -36,7 +36,7 @@ from planner.core.errors import PlannerError
 from planner.pogsmdp.compile import Compiled, StateSpace, observation_model
 from planner.pogsmdp.expr import evaluate
 from planner.pogsmdp.model import Action, POGSMDPModel
-from planner.pogsmdp.reach import EPS, step_rows
+from planner.pogsmdp.reach import EPS, PreparedModel, step_rows
 
 __all__ = [
     "AUTO_EXACT_STATES",
@@ -160,7 +160,7 @@ class NPCFilter:
     """
 
     def __init__(
-        self, compiled: Compiled, policy, model: POGSMDPModel, decimals: int | None = None, key: str = "joint"
+        self, compiled: Compiled, policy: Any, model: POGSMDPModel, decimals: int | None = None, key: str = "joint"
     ) -> None:
         pomdp = compiled.pomdp
         self.pomdp = pomdp
@@ -443,7 +443,7 @@ class _Nodes:
 
 def explore(
     model: POGSMDPModel,
-    variants: Sequence[object],
+    variants: Sequence[PreparedModel],
     npc: NPCFilter,
     start: Sequence[tuple[np.ndarray, np.ndarray]],
     *,

@@ -35,7 +35,9 @@ HARM_REFERENCES: tuple[str, ...] = ("inert", "informed")
 INERT_ACTION = "inert"
 
 
-def value_iteration(P: list, r: list, gamma: float, max_iter: int, tol: float = 1e-12) -> np.ndarray:
+def value_iteration(
+    P: list[sp.csr_array], r: list[np.ndarray], gamma: float, max_iter: int, tol: float = 1e-12
+) -> np.ndarray:
     """Optimal values over choices by value iteration.
 
     ``Q[k] = r[k] + gamma P[k] V`` and ``V = max_k Q[k]``, from ``V = 0``, for at most
