@@ -29,9 +29,7 @@ WORLD_FORBIDDEN = ("asyncio", "websockets", "time", "random")
 
 #: Cycles known when this test was written, each to be cut by the work named beside it.
 #: The test fails when one of them is gone too, so the list only ever shrinks.
-KNOWN_CYCLES: dict[tuple[str, ...], str] = {
-    ("npc_agent.controller", "npc_agent.registry"): "issue 11 point 1: the plan and scenario registries go away",
-}
+KNOWN_CYCLES: dict[tuple[str, ...], str] = {}
 
 
 def _layer_errors(imports: list[Import]) -> list[str]:
