@@ -8,7 +8,7 @@ draws its lines. Checking a log by re-simulation is :mod:`game_server.replay`.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -44,22 +44,22 @@ def belief_lines(beliefs: Any, truth: Mapping[str, Any] | None = None, width: in
             mark = "*" if str(intention) in true_set else " "
             out.append(f"{mark}{str(intention)[:10]:<10} {float(p):4.2f} {'#' * int(round(pf * width))}")
 
+    def sections(group: Any, title: Callable[[str], str]) -> bool:
+        """Bars for each ``{name: distribution}`` of ``group``; whether it had any."""
+        if not (isinstance(group, Mapping) and group):
+            return False
+        for name, dist in group.items():
+            if isinstance(dist, Mapping):
+                out.append(title(str(name)))
+                bars(dist)
+        return True
+
     for npc, entry in beliefs.items():
         if not isinstance(entry, Mapping):
             continue
-        model = entry.get("intentions")
-        if isinstance(model, Mapping) and model:
-            for var, dist in model.items():
-                if isinstance(dist, Mapping):
-                    out.append(f"Belief of {npc} ({var}):")
-                    bars(dist)
-        goals = entry.get("goals")
-        if isinstance(goals, Mapping) and goals:
-            for who, dist in goals.items():
-                if isinstance(dist, Mapping):
-                    out.append(f"Goal tracker of {npc}, {who}:")
-                    bars(dist)
-        if not (isinstance(model, Mapping) and model) and not (isinstance(goals, Mapping) and goals):
+        had_model = sections(entry.get("intentions"), lambda var: f"Belief of {npc} ({var}):")  # noqa: B023
+        had_goals = sections(entry.get("goals"), lambda who: f"Goal tracker of {npc}, {who}:")  # noqa: B023
+        if not had_model and not had_goals:
             dist = intention_distribution(entry)
             if dist:
                 out.append(f"Belief of {npc}:")
