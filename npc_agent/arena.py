@@ -32,7 +32,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from game_server.controllers import ControllerContext
-from game_server.replay import trajectory_hash
 from game_server.world import World
 from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyController, prepare
 from npc_agent.factory import npc_controller
@@ -135,7 +134,7 @@ def _open_log(
         },
         questionnaire=[],
         map=list(world.map_rows()),
-        hash=trajectory_hash(world),
+        hash=world.trajectory_hash(),
     )
     return log
 
@@ -203,7 +202,7 @@ def play_arena_episode(
                     "objects": snap["objects"],
                     "events": [e.to_dict() for e in events],
                     "chat": [],
-                    "hash": trajectory_hash(world),
+                    "hash": world.trajectory_hash(),
                     "beliefs": {npc_id: d} if d is not None else None,
                 }
             )

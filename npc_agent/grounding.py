@@ -173,7 +173,7 @@ def decision_rules(compiled: Compiled, actions: Mapping[str, ActionGrounding] | 
     model = compiled.model
     if model is None:
         return DecisionRules(names, None, (False,) * A, noop_stay, persist)
-    x = compiled.pomdp.meta["state_values"]
+    x = compiled.states.state_values
     S = x.shape[0]
     active = np.ones((A, S), dtype=bool)
     for i, act in enumerate(model.actions):
