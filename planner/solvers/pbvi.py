@@ -79,11 +79,11 @@ def sample_beliefs(
         deadline: a ``time.perf_counter()`` value at which to stop early.
 
     Returns:
-        ``(n, S)`` beliefs, duplicates removed (so possibly fewer than ``n`` if the
+        ``(n, S)`` csr beliefs, duplicates removed (so possibly fewer than ``n`` if the
         reachable set is smaller, or time ran out).
     """
     S = prep.S
-    found = [prep.initial[None, :]]
+    found = [sp.csr_array(prep.initial[None, :])]
     count = 1
     cur = np.tile(prep.initial, (walkers, 1))
     steps = 0
@@ -103,9 +103,9 @@ def sample_beliefs(
                 new.append(row.copy())
         stale = 0 if new else stale + 1
         if new:
-            found.append(np.vstack(new))
+            found.append(sp.csr_array(np.vstack(new)))
             count += len(new)
-    return np.vstack(found)[:n].reshape(-1, S)
+    return sp.csr_array(sp.vstack(found, format="csr")[:n]).reshape(-1, S)
 
 
 def perseus_stage(
@@ -204,9 +204,29 @@ class _PointBased:
 
 
 def _dedupe(alphas: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    _, keep = np.unique(np.round(alphas, 9), axis=0, return_index=True)
+    """The first of each group of equal rows (to 9 decimals), in their order.
+
+    Rows are compared by two random projections of their rounded entries, so the
+    de-duplication is two dense products and a 1-D sort (``np.unique(axis=0)`` sorts
+    the rows themselves, about 30 times slower on Tag); distinct rows that collide on
+    both are dropped, which keeps the set a lower bound (any subset of valid vectors
+    is one).
+    """
+    if alphas.shape[0] <= 1:
+        return alphas, actions
+    S = alphas.shape[1]
+    proj = _HASH_DIRS.get(S)
+    if proj is None:
+        proj = _HASH_DIRS[S] = np.random.default_rng(S).standard_normal((S, 2))
+    h = np.round(alphas, 9) @ proj
+    key = np.round(h[:, 0], 6) + 1j * np.round(h[:, 1], 6)
+    _, keep = np.unique(key, return_index=True)
     keep.sort()
     return alphas[keep], actions[keep]
+
+
+#: Per number of states, the fixed random directions :func:`_dedupe` hashes rows with.
+_HASH_DIRS: dict[int, np.ndarray] = {}
 
 
 class PBVISolver(_PointBased):
