@@ -233,6 +233,9 @@ def play_arena_episode(
         "profile": "+".join(intentions[k] for k in sorted(intentions)) or "-",
         "decisions": decisions,
         "tracking": tracking,
+        "people_types": {
+            sid: c.person_type for sid, c in controllers.items() if getattr(c, "person_type", None) is not None
+        },
     }
     if log is not None:
         log.footer(outcome=outcome, metrics=metrics, ticks=int(world.tick), reason="arena", finished=True, record=rec)

@@ -53,7 +53,10 @@ the way), ``noise`` (probability a tick of a random move), ``patience`` (seconds
 people inside must stand still before a boarder walks in) and ``door_patience``
 (seconds a boarder lets someone waiting by the door get off first). Presets:
 ``scripted:polite``, ``scripted:rude``, ``scripted:hesitant``, ``scripted:slow``,
-``scripted:noisy``.
+``scripted:noisy``: each is a shipped population file (``npc_agent/populations/NAME.yaml``,
+see :mod:`npc_agent.population_file`), and so is any ``population.yaml``: a population
+gives each seat a mixture of person types (parameters, convention, own delays), and a
+player draws its type when it sees a new world (:attr:`ScriptedPlayer.person_type`).
 
 Interface: ``controller.act(world, rng) -> Action`` every tick; a controller resets
 itself when it sees a new world.
@@ -61,15 +64,18 @@ itself when it sees a new world.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from game_server.world.maps import UNREACHABLE, Action
 from game_server.world.objects import draw_seconds, ticks_for
 from game_server.world.world import World
+
+if TYPE_CHECKING:
+    from npc_agent.population_file import Population
 
 __all__ = [
     "CONVENTIONS",
@@ -94,14 +100,30 @@ class ScriptedParams:
     door_patience: float = 5.0
 
 
-#: Named parameter sets, used as ``scripted:NAME``.
-PRESETS: dict[str, ScriptedParams] = {
-    "polite": ScriptedParams(),
-    "rude": ScriptedParams(hesitation=0.0, rude=0.9, patience=0.0, door_patience=0.0),
-    "hesitant": ScriptedParams(hesitation=2.0, patience=3.0, door_patience=6.0),
-    "slow": ScriptedParams(speed=3),
-    "noisy": ScriptedParams(noise=0.2),
-}
+class _Presets(Mapping[str, ScriptedParams]):
+    """The shipped one-type populations' parameters by name, read from their files on first use."""
+
+    _NAMES = ("polite", "rude", "hesitant", "slow", "noisy")
+
+    def _table(self) -> dict[str, ScriptedParams]:
+        from npc_agent.population_file import load_population
+
+        return {n: load_population(n).default.types[0].params for n in self._NAMES}
+
+    def __getitem__(self, name: str) -> ScriptedParams:
+        if name not in self._NAMES:
+            raise KeyError(name)
+        return self._table()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._NAMES)
+
+    def __len__(self) -> int:
+        return len(self._NAMES)
+
+
+#: The named presets, used as ``scripted:NAME`` (the shipped population files of those names).
+PRESETS: Mapping[str, ScriptedParams] = _Presets()
 
 CONVENTIONS = ("lift_passenger", "lift_boarder", "bridge", "queue", "goal")
 _SELF_TIMED = frozenset({"lift_passenger"})  # conventions that use the hesitation themselves
@@ -112,15 +134,28 @@ class ScriptedPlayer:
 
     Attributes:
         agent_id: the seat it plays.
-        params: its parameters.
+        params: its parameters (this episode's person type's, with a population).
         convention: the convention it follows (from the seat, or ``"goal"``).
+        population: the population its person types come from, or ``None``.
+        person_type: this episode's person type's name (``None`` before the first act
+            and without a population).
     """
 
-    def __init__(self, agent_id: str, params: ScriptedParams = ScriptedParams(), convention: str | None = None):
+    def __init__(
+        self,
+        agent_id: str,
+        params: ScriptedParams = ScriptedParams(),
+        convention: str | None = None,
+        *,
+        population: Population | None = None,
+        overrides: Mapping[str, Any] | None = None,
+    ):
         """Args:
         agent_id: the seat to play.
-        params: behaviour parameters.
-        convention: override the seat's convention.
+        params: behaviour parameters (without a population).
+        convention: override the seat's (and the person type's) convention.
+        population: draw a person type from this population every episode.
+        overrides: :class:`ScriptedParams` fields set on every drawn type's parameters.
 
         Raises:
             ValueError: if ``convention`` is not one of :data:`CONVENTIONS`.
@@ -131,6 +166,11 @@ class ScriptedPlayer:
         self.params = params
         self.convention = convention or "goal"
         self._forced = convention
+        self.population = population
+        self._overrides = dict(overrides or {})
+        self.person_type: str | None = None
+        self._delays: Mapping[str, Any] = {}
+        self._checked: Any = None
         self._world: World | None = None
 
     # ------------------------------------------------------------------ lifecycle
@@ -141,7 +181,16 @@ class ScriptedPlayer:
         a = world.agent(self.agent_id)
         self._me = a.index
         self._opts: Mapping[str, Any] = a.seat.scripted
-        self.convention = self._forced or str(self._opts.get("convention", "goal"))
+        typed = None
+        if self.population is not None:
+            if self._checked is not world.spec:
+                self.population.check(world.spec)
+                self._checked = world.spec
+            typed = self.population.for_seat(self.agent_id, world.roles[self.agent_id]).draw(rng)
+            self.params = replace(typed.params, **self._overrides)
+            self._delays = typed.delays
+            self.person_type = typed.name
+        self.convention = self._forced or (typed and typed.convention) or str(self._opts.get("convention", "goal"))
         if self.convention not in CONVENTIONS:
             raise ValueError(f"seat {self.agent_id!r}: unknown convention {self.convention!r}")
         self._hesitate = 0
@@ -149,7 +198,7 @@ class ScriptedPlayer:
         for opt, factor in (("hesitation", scale), ("extra_hesitation", scale - 1.0)):
             hes = self._opts.get(opt)
             if hes is not None and factor > 0:  # no draw otherwise: the generator's stream stays as it was
-                s = draw_seconds(world.spec.delays[hes], rng) * factor
+                s = draw_seconds(self._delay(world, opt, hes), rng) * factor
                 self._hesitate += ticks_for(s, world.tick_hz) if s > 0 else 0
         self._phase_tick = 0
         self._offset = int(rng.integers(self.params.speed)) if self.params.speed > 1 else 0
@@ -197,6 +246,12 @@ class ScriptedPlayer:
         return getattr(self, "_" + self.convention)(world, rng)
 
     # ------------------------------------------------------------------ helpers
+
+    def _delay(self, world: World, option: str, event: str) -> Any:
+        """The delay this person draws for a ``scripted`` option naming ``event``: its type's
+        (by event name, or by the option's name) else the world's."""
+        own = self._delays.get(event, self._delays.get(option))
+        return own if own is not None else world.spec.delays[event]
 
     def _toward(self, world: World, region: str | None, *, away: bool = False) -> Action:
         if region is None:
@@ -337,7 +392,7 @@ class ScriptedPlayer:
         leave = self._opts.get("browse_for")
         self._leave_tick = None
         if leave is not None:
-            s = draw_seconds(world.spec.delays[leave], rng)
+            s = draw_seconds(self._delay(world, "browse_for", leave), rng)
             self._leave_tick = ticks_for(s, world.tick_hz)
 
     def _queue(self, world: World, rng: np.random.Generator) -> Action:
@@ -430,25 +485,29 @@ def _ascend(world: World, me: int, field: list[int]) -> Action:
 
 
 def make_controller(name: str, agent_id: str, **overrides: Any) -> ScriptedPlayer:
-    """Build a scripted controller from a name: ``scripted:polite``, ``scripted:rude``,
-    ``scripted:hesitant``, ``scripted:slow``, ``scripted:noisy`` (or the bare preset name).
+    """Build a scripted controller from a population's name: ``scripted:polite``,
+    ``scripted:rude``, ``scripted:hesitant``, ``scripted:slow``, ``scripted:noisy``, any
+    other shipped population (with or without ``scripted:``), or a population file's path
+    (``scripted:people/brisk.yaml``).
 
     Args:
         name: the controller name.
         agent_id: the seat it plays.
         overrides: :class:`ScriptedParams` fields to change (``speed=2``), or ``convention``.
 
+    Returns:
+        A player that draws its person type from the population every episode.
+
     Raises:
-        ValueError: if the preset or a parameter is unknown.
+        ValueError: if the population or a parameter is unknown.
+        scenarios.errors.ScenarioError: if the population file is invalid.
     """
-    preset = name.split(":", 1)[1] if name.startswith("scripted:") else name
-    if preset not in PRESETS:
-        raise ValueError(
-            f"unknown scripted preset {name!r} (expected one of: {', '.join('scripted:' + p for p in PRESETS)})"
-        )
+    from npc_agent.population_file import load_population
+
+    population = load_population(name)
     convention = overrides.pop("convention", None)
     try:
-        params = replace(PRESETS[preset], **overrides)
+        params = replace(population.default.types[0].params, **overrides)
     except TypeError as e:
         raise ValueError(f"bad scripted parameter: {e}") from None
-    return ScriptedPlayer(agent_id, params, convention)
+    return ScriptedPlayer(agent_id, params, convention, population=population, overrides=overrides)

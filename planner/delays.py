@@ -524,7 +524,8 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     Times are seconds (the scenario loader converts ticks first). Accepted keys per
     ``dist``: ``deterministic``: value; ``exponential``: mean; ``uniform``: low, high;
     ``erlang``: k, mean; ``gamma``: shape, scale; ``weibull``: shape, scale;
-    ``lognormal``: mu, sigma *or* mean, cv; ``empirical``: samples (a list).
+    ``lognormal``: mu, sigma *or* mean, cv; ``empirical``: samples (a list);
+    ``mixture``: weights, of (a list of delay specs; :mod:`planner.delay_mixture`).
 
     Args:
         spec: the mapping.
@@ -542,9 +543,14 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     if "dist" not in spec:
         raise DelaySpecError("dist", f"delay spec has no 'dist' key (one of {', '.join(DELAY_KINDS)}): {dict(spec)!r}")
     dist = spec["dist"]
-    if not isinstance(dist, str) or dist.lower() not in DELAY_KINDS:
-        raise DelaySpecError("dist", f"delay spec: unknown dist {dist!r}; expected one of {', '.join(DELAY_KINDS)}")
+    if not isinstance(dist, str) or (dist.lower() not in DELAY_KINDS and dist.lower() != "mixture"):
+        known = ", ".join([*DELAY_KINDS, "mixture"])
+        raise DelaySpecError("dist", f"delay spec: unknown dist {dist!r}; expected one of {known}")
     dist = dist.lower()
+    if dist == "mixture":  # a weighted mixture of delays (planner.delay_mixture)
+        from planner.delay_mixture import mixture_from_spec
+
+        return mixture_from_spec(spec, delay_from_spec)
     cls, keys = DELAY_KINDS[dist]
     given = [k for k in spec if k != "dist"]
     if dist == "lognormal" and ("mean" in spec or "cv" in spec):

@@ -86,6 +86,11 @@ def parse_delay(ctx_doc: YamlDoc, raw: Any, path: PathT, base: TimeBase) -> obje
         except DurationError as e:
             raise ctx_doc.error(p, str(e)) from None
 
+    def _component(v: Any, p: PathT) -> object:
+        if not isinstance(v, str | dict):
+            raise ctx_doc.error(p, f"a mixture component must be a duration or a delay mapping, got {v!r}")
+        return parse_delay(ctx_doc, v, p, base)
+
     if isinstance(raw, str):
         spec: dict[str, Any] = {"dist": "deterministic", "value": dur(raw, path)}
     else:
@@ -95,6 +100,8 @@ def parse_delay(ctx_doc: YamlDoc, raw: Any, path: PathT, base: TimeBase) -> obje
                 spec[k] = dur(v, path + (k,))
             elif k == "samples":
                 spec[k] = [dur(x, path + (k, i)) for i, x in enumerate(v)]
+            elif k == "of" and isinstance(v, list):  # a mixture's components: delays themselves
+                spec[k] = [_component(x, path + (k, i)) for i, x in enumerate(v)]
             else:
                 spec[k] = v
     try:

@@ -43,7 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--players",
         default="scripted:polite",
         metavar="P",
-        help="scripted preset of the other seats: scripted[:polite|rude|hesitant|slow|noisy] (default scripted:polite)",
+        help="the population of the other seats: a shipped one (polite, rude, hesitant, slow, noisy, "
+        "brisk_hesitant; also as scripted:NAME) or a population.yaml (default scripted:polite)",
     )
     parser.add_argument("--episodes", type=int, default=100, metavar="N", help="episodes per controller (default 100)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="the run's seed (default 0)")
@@ -95,13 +96,16 @@ def run(args: argparse.Namespace) -> int:
             return _error(f"--npc: unknown controller {k!r} (one of: {', '.join(KINDS)})")
     if not npcs:
         return _error("--npc: no controller given")
-    if not (args.players == "scripted" or args.players.startswith("scripted:")):
-        return _error(f"--players {args.players!r}: expected scripted[:PRESET]")
-    players = "scripted:polite" if args.players == "scripted" else args.players
-    from npc_agent.scripted import PRESETS
+    from npc_agent.population_file import load_population
+    from scenarios.errors import ScenarioError
 
-    if players.split(":", 1)[1] not in PRESETS:
-        return _error(f"--players: unknown preset {players!r} (one of: {', '.join('scripted:' + p for p in PRESETS)})")
+    players = "scripted:polite" if args.players == "scripted" else args.players
+    try:
+        population = load_population(players)
+    except ValueError as exc:
+        return _error(f"--players: {exc}")
+    except ScenarioError as exc:
+        return _error(f"--players: {exc}")
     if args.episodes < 1 or args.workers < 1:
         return _error("--episodes and --workers must be at least 1")
     try:
@@ -110,6 +114,10 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
     if sc.world is None:
         return _error(f"scenario {sc.name!r} has no map/world section: the arena cannot play it")
+    try:
+        population.check(sc.world)
+    except ScenarioError as exc:
+        return _error(f"--players: {exc}")
     cfg = ArenaConfig(
         scenario=args.scenario,
         npcs=npcs,
@@ -134,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
             "content_hash": sc.content_hash,
             "overrides": overrides,
             "players": players,
+            "population": {"name": population.name, "file": population.file, "content_hash": population.content_hash},
             "episodes": args.episodes,
             "seed": args.seed,
             "summary": summary,

@@ -198,7 +198,7 @@ def test_scripted_names_come_from_the_controllers_entry_point():
 def test_an_unknown_controller_kind_lists_the_kinds():
     with pytest.raises(ValueError, match=r"no controller kind 'bogus' for 'bogus:x' \(kinds: .*scripted"):
         parallel_env("elevator", scripted={"player_0": "bogus:x"})
-    with pytest.raises(ValueError, match="unknown scripted preset"):
+    with pytest.raises(ValueError, match="unknown population 'scripted:grumpy'"):
         parallel_env("elevator", scripted={"player_0": "scripted:grumpy"})
 
 

@@ -132,7 +132,7 @@ def test_slow_players_move_every_third_tick():
 
 def test_presets_and_errors():
     assert set(PRESETS) >= {"polite", "rude", "hesitant", "slow"}
-    with pytest.raises(ValueError, match="unknown scripted preset"):
+    with pytest.raises(ValueError, match="unknown population"):
         make_controller("scripted:grumpy", "npc_0")
     with pytest.raises(ValueError, match="unknown convention"):
         ScriptedPlayer("npc_0", ScriptedParams(), convention="dance")
