@@ -37,6 +37,7 @@ from game_server.world import World
 from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, prepare
 from npc_agent.population import fill_seats
 from npc_agent.registry import register_plans
+from npc_agent.shield import choke_cells, social_events
 from npc_agent.tracking import score_track
 
 __all__ = ["ArenaConfig", "BACKENDS", "episode_seed", "play_arena_episode", "prepare_plans", "run_arena"]
@@ -153,7 +154,11 @@ def play_arena_episode(
     Returns:
         ``{kind, index, seed, npc_success, people_success, joint_success, reward,
         episode_s, npc_goal_s, ticks_blocking, ticks_blocked, deadlock, reason,
-        intentions, profile, decisions, tracking}``.
+        intentions, profile, decisions, resyncs, npc_bumps, choke_ticks, tracking,
+        people_types}``: ``resyncs`` counts the NPC's belief updates that found what it
+        saw impossible under its model (``"resync"``); ``npc_bumps`` and
+        ``choke_ticks`` are :func:`npc_agent.shield.social_events` summed over the
+        ticks; ``people_types`` is each scripted seat's person type this episode.
     """
     spec = scenario.world
     npc_id = _npc_seat(spec)
@@ -165,7 +170,8 @@ def play_arena_episode(
     log = _open_log(log_dir, scenario, kind, index, seed, players, world) if log_dir else None
     goals_series: dict[str, list[dict[str, float]]] = {}
     model_series: dict[str, list[dict[str, float]]] = {}
-    decisions = 0
+    decisions = resyncs = bumps = choke_ticks = 0
+    chokes = choke_cells(world)
     items = list(controllers.items())
     while not world.done:
         actions = {sid: c.act(world, rng) for sid, c in items}
@@ -175,8 +181,12 @@ def play_arena_episode(
                 goals_series.setdefault(pid, []).append(post)
             if d.get("tick") == world.tick and "action" in d:
                 decisions += 1
+                resyncs += d.get("update") == "resync"
                 for var, post in (d.get("intentions") or {}).items():
                     model_series.setdefault(var, []).append(post)
+        bump, holding = social_events(world, npc_id, actions, chokes)
+        bumps += bump
+        choke_ticks += holding
         events = world.step(actions)
         if log is not None:
             snap = world.snapshot()
@@ -232,6 +242,9 @@ def play_arena_episode(
         "intentions": intentions,
         "profile": "+".join(intentions[k] for k in sorted(intentions)) or "-",
         "decisions": decisions,
+        "resyncs": resyncs,
+        "npc_bumps": bumps,
+        "choke_ticks": choke_ticks,
         "tracking": tracking,
         "people_types": {
             sid: c.person_type for sid, c in controllers.items() if getattr(c, "person_type", None) is not None

@@ -37,6 +37,9 @@ METRICS = (
     "ticks_blocking",
     "ticks_blocked",
     "deadlock",
+    "npc_bumps",
+    "choke_ticks",
+    "resyncs",
 )
 #: The 0/1 metrics (Wilson intervals).
 BINARY = frozenset({"npc_success", "people_success", "joint_success", "deadlock"})
@@ -143,7 +146,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     groups = _by_kind(records)
     ctl: dict[str, Any] = {}
     for kind, recs in groups.items():
-        row: dict[str, Any] = {m: mean_ci([r[m] for r in recs], m in BINARY) for m in METRICS}
+        row: dict[str, Any] = {m: mean_ci([r.get(m) for r in recs], m in BINARY) for m in METRICS}
         prof: dict[str, list[float]] = {}
         for r in recs:
             prof.setdefault(r["profile"], []).append(r["reward"])
@@ -182,6 +185,9 @@ def format_table(summary: dict[str, Any]) -> str:
         ("blocking", "ticks_blocking", 1, False),
         ("blocked", "ticks_blocked", 1, False),
         ("deadlock %", "deadlock", 0, True),
+        ("bumps", "npc_bumps", 2, False),
+        ("choke", "choke_ticks", 2, False),
+        ("resyncs", "resyncs", 2, False),
     ]
     ctl = summary["controllers"]
     profiles = sorted({p for row in ctl.values() for p in row["by_profile"]})

@@ -115,6 +115,10 @@ class PlanOptions:
         max_phases: most phases per event chain (``None``: exact).
         courtesy: the NPC steps aside while waiting in someone's way (see
             :mod:`npc_agent.grounding`).
+        shield: the social safety layer (:mod:`npc_agent.shield`) filters every grid move.
+        unmodelled: weight of the unmodelled-delay component mixed into every person
+            event's delay before compiling (:func:`planner.delay_mixture.model_with_unmodelled`);
+            0: the authored delays as they are.
     """
 
     solver: str = "perseus"
@@ -123,6 +127,8 @@ class PlanOptions:
     dt: float | None = None
     max_phases: int | None = None
     courtesy: bool = True
+    shield: bool = True
+    unmodelled: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,12 +179,17 @@ def _progress_printer(prefix: str) -> Callable[[str], None]:
 
 def _compile(scenario: Any, time_model: str, intent: str, options: PlanOptions, cache: PolicyCache) -> Compiled:
     opts = {"time_model": time_model, "intent": intent, "dt": options.dt, "max_phases": options.max_phases}
+    model = scenario.model
+    if options.unmodelled:  # only then in the key: the caches of the authored delays stay valid
+        from planner.delay_mixture import model_with_unmodelled
+
+        opts["unmodelled"] = options.unmodelled
+        model = model_with_unmodelled(model, options.unmodelled)
     key = cache_key("compiled", scenario.content_hash, opts)
     c = cache.load_compiled(key)
     if c is None:
-        c = compile_model(
-            scenario.model, dt=options.dt, time_model=time_model, intent=intent, max_phases=options.max_phases
-        )
+        c = compile_model(model, dt=options.dt, time_model=time_model, intent=intent, max_phases=options.max_phases)
+        c.report["unmodelled"] = options.unmodelled
         cache.store_compiled(key, c)
     return c
 
@@ -219,6 +230,8 @@ def solve_cached(
         "time_limit": time_limit,
         "precision": precision,
     }
+    if r.get("unmodelled"):
+        opts["unmodelled"] = r["unmodelled"]
     key = cache_key("policy", scenario.content_hash, opts)
     hit = cache.load_policy(key)
     if hit is not None:
@@ -450,6 +463,9 @@ class PolicyController:
         from npc_agent.grounding import self_signature
 
         self._blind = not self_signature(world, world.agent(self.agent_id).index)
+        from npc_agent.shield import Shield
+
+        self.shield = Shield(world, self.agent_id) if self.plan.options.shield else None
         self._sticky: str | None = None
         self.last_decision = None
         self.decisions = 0
@@ -572,7 +588,8 @@ class PolicyController:
             self._macro.start(d["grounded"])
         if self.tracker is not None and self.last_decision is not None:
             self.last_decision["goals"] = self.tracker.posterior()
-        return self._macro.tick()
+        move = self._macro.tick()
+        return move if self.shield is None else self.shield.filter(move)
 
     def belief(self) -> dict[str, Any] | None:
         """The last decision (for the session log's per-tick ``beliefs``)."""

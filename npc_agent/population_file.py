@@ -181,7 +181,8 @@ class Population:
             for event, path in t.where.items():
                 if event not in spec.delays:
                     known = ", ".join(sorted(spec.delays)) or "none"
-                    raise self._error(path, f"scenario {spec.name!r} has no delay for event {event!r} (it has: {known})")
+                    msg = f"scenario {spec.name!r} has no delay for event {event!r} (it has: {known})"
+                    raise self._error(path, msg)
 
 
 def _duration(doc: YamlDoc, raw: Any, path: PathT) -> float:
@@ -217,7 +218,8 @@ def _person_type(doc: YamlDoc, name: str, raw: Any, path: PathT, *, mixture: boo
     if "preset" in raw:
         preset = raw["preset"]
         if not isinstance(preset, str) or preset not in shipped_populations():
-            raise doc.error(path + ("preset",), f"unknown preset {preset!r} (one of: {', '.join(shipped_populations())})")
+            known = ", ".join(shipped_populations())
+            raise doc.error(path + ("preset",), f"unknown preset {preset!r} (one of: {known})")
         shipped = load_population(preset)
         if len(shipped.default.types) != 1 or shipped.seats:
             raise doc.error(path + ("preset",), f"preset {preset!r} is not a one-type population")
@@ -296,7 +298,8 @@ def parse_population(text: str, file: str = "<string>") -> Population:
         if k not in _TOP_KEYS:
             raise doc.error((k,), f"unknown key {k!r} (a population file takes: {', '.join(_TOP_KEYS)})")
     if data.get("population") != 1:
-        raise doc.error(("population",), f"expected 'population: 1' (the format version), got {data.get('population')!r}")
+        got = data.get("population")
+        raise doc.error(("population",), f"expected 'population: 1' (the format version), got {got!r}")
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise doc.error(("name",), f"expected the population's name, got {name!r}")

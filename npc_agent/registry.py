@@ -59,7 +59,7 @@ _OPTION_TYPES = {f.name: f.type for f in fields(PlanOptions)}
 def _convert(name: str, key: str, text: str) -> Any:
     kind = str(_OPTION_TYPES[key])
     try:
-        if key == "courtesy":
+        if key in ("courtesy", "shield"):
             if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
                 raise ValueError(text)
             return text.lower() in ("true", "1", "yes")

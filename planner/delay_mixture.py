@@ -22,15 +22,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from typing import ClassVar
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
 
 import numpy as np
 
 from planner.delays import Delay, DelaySpecError, LogNormal, _check_order, _check_probabilities, _fmt
 from planner.errors import ModelError
 
-__all__ = ["UNMODELLED_CV", "UNMODELLED_MEAN_FACTOR", "Mixture", "mixture_from_spec", "unmodelled_delay", "with_unmodelled"]
+__all__ = [
+    "UNMODELLED_CV",
+    "UNMODELLED_MEAN_FACTOR",
+    "Mixture",
+    "mixture_from_spec",
+    "model_with_unmodelled",
+    "unmodelled_delay",
+    "with_unmodelled",
+]
 
 #: The unmodelled component is a lognormal with this coefficient of variation (heavy right tail) ...
 UNMODELLED_CV = 1.5
@@ -197,3 +205,27 @@ def with_unmodelled(delay: Delay, weight: float) -> Delay:
     if weight == 0:
         return delay
     return Mixture((1.0 - float(weight), float(weight)), (delay, unmodelled_delay(delay)))
+
+
+def model_with_unmodelled(model: Any, weight: float) -> Any:
+    """A copy of a POGSMDP model whose person events' delays carry the unmodelled component.
+
+    Every event owned by a person (``event.agent`` names an agent of kind ``person``)
+    gets :func:`with_unmodelled` of its delay at ``weight``; the NPC's and the
+    environment's events (a door's timer) keep theirs.
+
+    Args:
+        model: a :class:`planner.pogsmdp.POGSMDPModel`.
+        weight: the component's probability, in ``[0, 1)``.
+
+    Raises:
+        ModelError: if ``weight`` is not in ``[0, 1)``.
+    """
+    people = {a.name for a in model.agents if a.kind == "person"}
+    events = tuple(
+        replace(e, delay=with_unmodelled(e.delay, weight)) if e.agent in people and isinstance(e.delay, Delay) else e
+        for e in model.events
+    )
+    if weight:
+        with_unmodelled(LogNormal.from_mean_cv(1.0, 1.0), weight)  # checks the weight even without person events
+    return replace(model, events=events)

@@ -57,6 +57,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="solver seconds (default 30)")
     parser.add_argument("--no-courtesy", action="store_true", help="policy NPCs do not step aside while waiting")
+    parser.add_argument(
+        "--no-shield",
+        action="store_true",
+        help="policy NPCs without the social safety layer (npc_agent.shield): to measure what it prevents",
+    )
+    parser.add_argument(
+        "--unmodelled",
+        type=float,
+        default=0.0,
+        metavar="W",
+        help="weight in [0, 1) of the heavy-tailed unmodelled-delay component mixed into every person "
+        "delay of the policy NPCs' models (default 0: the authored delays)",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary and records as JSON")
     parser.add_argument("--plot", metavar="FILE.png", help="write a plot of the summary")
     parser.add_argument(
@@ -106,6 +119,8 @@ def run(args: argparse.Namespace) -> int:
         return _error(f"--players: {exc}")
     except ScenarioError as exc:
         return _error(f"--players: {exc}")
+    if not 0.0 <= args.unmodelled < 1.0:
+        return _error(f"--unmodelled {args.unmodelled}: expected a weight in [0, 1)")
     if args.episodes < 1 or args.workers < 1:
         return _error("--episodes and --workers must be at least 1")
     try:
@@ -128,7 +143,13 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
         log_dir=args.log_dir,
         overrides=overrides,
-        options=PlanOptions(solver=args.solver, time_limit=args.time_limit, courtesy=not args.no_courtesy),
+        options=PlanOptions(
+            solver=args.solver,
+            time_limit=args.time_limit,
+            courtesy=not args.no_courtesy,
+            shield=not args.no_shield,
+            unmodelled=args.unmodelled,
+        ),
         keep_series=bool(args.track_plot),
     )
     try:
