@@ -208,7 +208,7 @@ def _mapping(doc: YamlDoc, raw: Any, path: PathT, what: str) -> Mapping[str, Any
 
 
 def _person_type(doc: YamlDoc, name: str, raw: Any, path: PathT, *, mixture: bool) -> PersonType:
-    from scenarios.model_section import parse_delay
+    from scenarios.model_section import TIME_KEYS, parse_delay
 
     raw = _mapping(doc, raw, path, "a person type")
     for k in raw:
@@ -256,7 +256,7 @@ def _person_type(doc: YamlDoc, name: str, raw: Any, path: PathT, *, mixture: boo
             _duration(doc, d, p)
         elif isinstance(d, dict):
             for k, v in d.items():
-                if isinstance(v, str):
+                if k in TIME_KEYS and isinstance(v, str):
                     _duration(doc, v, p + (k,))
         else:
             raise doc.error(p, f"expected a delay (a duration or {{dist: ...}}), got {d!r}")

@@ -187,7 +187,8 @@ def social_events(world: World, npc: str, actions: Mapping[str, Action], chokes:
         ``(bump, holding)``: ``bump`` — the NPC's move goes into a cell a person
         occupies, or into the cell a person who was already walking (moved on the last
         tick) also moves into; ``holding`` — the NPC stands on a choke cell and does not
-        leave it this tick while a person waits to pass its run (:class:`Shield`).
+        leave it this tick (it stays, or asks for a wall or a cell someone stands on) while
+        a person waits to pass its run (:class:`Shield`).
     """
     me = world.agent(npc).index
     here = world.agents[me].cell
@@ -204,6 +205,7 @@ def social_events(world: World, npc: str, actions: Mapping[str, Action], chokes:
                 bump = True
                 break
     holding = False
-    if here in chokes and (move not in _MOVES or target < 0 or target == here or target in world._blocked_cells):
+    stays = move not in _MOVES or target < 0 or target in world._blocked_cells or target in world._occupied
+    if here in chokes and stays:
         holding = _waiting_at(world, choke_runs(world, chokes)[here], me)
     return bump, holding
