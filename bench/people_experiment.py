@@ -308,8 +308,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1:
         print("people_experiment: --episodes must be at least 1", file=sys.stderr)
         return 2
+    fit = "available" if fit_available() else "NOT on this tree"
     print(f"people experiment: cells {', '.join(cells)}; populations {', '.join(pops)}; {args.episodes} episodes; "
-          f"solver {args.time_limit:g} s; comity fit {'available' if fit_available() else 'NOT on this tree'}")  # fmt: skip
+          f"solver {args.time_limit:g} s; comity fit {fit}")  # fmt: skip
     results = []
     with tempfile.TemporaryDirectory(prefix="people_experiment_") as tmp:
         for c in cells:

@@ -47,6 +47,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="seat kinds, e.g. player_0=human,player_1=scripted (kinds: human, npc, remote, scripted); "
         "unnamed seats: the NPC seat per --npc, the first person seat human, the rest scripted",
     )
+    parser.add_argument(
+        "--players",
+        default="scripted:polite",
+        metavar="P",
+        help="the population of the scripted seats: a shipped one (polite, rude, hesitant, slow, noisy, "
+        "brisk_hesitant; also as scripted:NAME) or a population.yaml (default scripted:polite)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the first instance (default 0)")
     parser.add_argument("--grace", type=float, default=30.0, help="seconds a dropped person's seat is held")
     parser.add_argument("--max-ticks", type=int, default=100_000, help="hard cap on an episode's ticks")
@@ -116,7 +123,8 @@ def controller_factories(
             preset), a scripted preset (``scripted:rude``), ``remote`` (no local
             controller: an NPC connects with role npc) or an NPC kind of
             :mod:`npc_agent.controller` (``pogsmdp``, ``pomdp``, ``mdp``, ``reactive``).
-        people: the scripted preset for seats no person takes.
+        people: the population of the seats no person takes (a shipped name,
+            ``scripted:NAME`` or a population file).
         scenario: the loaded scenario (needed by the policy kinds, which compile and
             solve it here, before the server starts).
 
@@ -128,7 +136,7 @@ def controller_factories(
     """
     from npc_agent import scripted
 
-    scripted.make_controller(people, "probe")  # validates the preset name
+    scripted.make_controller(people, "probe")  # validates the population
 
     def make_scripted(preset: str) -> Callable[[Any, str, int], Any]:
         def factory(world: Any, agent_id: str, seed: int) -> Any:
@@ -205,22 +213,30 @@ def build_server(
     broadcast: str = "shared",
     questionnaire: str = "custom",
     start_on_action: bool = False,
+    players: str = "scripted:polite",
 ) -> Any:
     """Load the scenario and build a :class:`~game_server.server.GameServer` (not started).
 
+    ``players`` is the population of the scripted seats (:mod:`npc_agent.population_file`);
+    its name and content hash go into every session log's ``conditions``.
+
     Raises:
-        ScenarioError: if the scenario cannot be loaded.
-        ValueError: for a scenario without a world, a bad ``seats`` or ``npc``.
+        ScenarioError: if the scenario or the population file cannot be loaded, or the
+            population does not fit the scenario.
+        ValueError: for a scenario without a world, a bad ``seats``, ``npc`` or ``players``.
     """
     from game_server.instance import InstanceConfig, SeatKind
     from game_server.questionnaires import questionnaire_items
     from game_server.server import GameServer, ServerConfig
     from game_server.world import World
+    from npc_agent.population_file import load_population
     from scenarios.loader import load_scenario
 
     sc = load_scenario(scenario, overrides or {})
     if sc.world is None:
         raise ValueError(f"scenario {sc.name!r} has no map/world section: it cannot be played")
+    population = load_population(players)
+    population.check(sc.world)
     probe = World(sc.world, seed)
     seat_kinds = parse_seats(seats, tuple(probe.agent_ids))
     for agent in probe.agent_ids:
@@ -240,6 +256,8 @@ def build_server(
             "overrides": dict(overrides or {}),
             "world_tick_hz": sc.tick_hz,
             "questionnaire": questionnaire,
+            "players": players,
+            "population": {"name": population.name, "file": population.file, "content_hash": population.content_hash},
         },
         fsync_every=fsync_every,
         questionnaire_timeout_s=questionnaire_timeout_s,
@@ -251,7 +269,7 @@ def build_server(
     return GameServer(
         config,
         lambda s: World(world_spec, s),
-        controller_factories(npc, scenario=sc),
+        controller_factories(npc, people=players, scenario=sc),
         ServerConfig(host=host, port=port),
         seed=seed,
     )
@@ -321,6 +339,7 @@ def run(args: argparse.Namespace) -> int:
             broadcast=args.broadcast,
             questionnaire=args.questionnaire,
             start_on_action=args.start_on_action,
+            players=args.players,
         )
     except (ScenarioError, PlannerError, ValueError) as exc:
         return _error(str(exc))

@@ -1,4 +1,4 @@
-"""No belief collapse: with the unmodelled-delay component a late person does not lock the NPC onto a wrong intention."""
+"""No belief collapse: with the unmodelled-delay component a late person does not lock the NPC onto a wrong intent."""
 
 from __future__ import annotations
 
