@@ -179,8 +179,12 @@ def run_cell(cell: str, population: str, args: argparse.Namespace, workdir: Path
     if args.unmodelled > 0:
         policy("unmodelled", sc, replace(opts, unmodelled=args.unmodelled))
     oracle_path = workdir / f"oracle_{cell}_{population}.yaml"
-    oracle_path.write_text(yaml.safe_dump(oracle_people_model(pop, sc), sort_keys=False), encoding="utf-8")
-    policy("oracle", apply_model(sc, oracle_path))
+    oracle = oracle_people_model(pop, sc)
+    oracle_path.write_text(yaml.safe_dump(oracle, sort_keys=False), encoding="utf-8")
+    if oracle["events"]:
+        policy("oracle", apply_model(sc, oracle_path))
+    else:  # nothing the population draws is a model event: the oracle model is the authored one
+        records.extend(dict(r, kind="oracle") for r in records if r["kind"] == "authored")
     fitted: dict[str, str] = {}
     for n in args.fit_sizes:
         label = f"fit{n}"
@@ -245,8 +249,14 @@ def print_cell(res: dict[str, Any]) -> None:
               f"reward {t['reward_diff']:+.1f} (Wilcoxon p={t['wilcoxon_p']:.3g})")  # fmt: skip
 
 
+def replot(json_path: Path) -> None:
+    """Redraw the PNG beside a results JSON written by :func:`main`."""
+    plot(json.loads(json_path.read_text(encoding="utf-8")), json_path.with_suffix(".png"))
+
+
 def plot(results: list[dict[str, Any]], path: Path) -> None:
-    """The learning curves: joint success and modelled return against fit episodes, one line per cell."""
+    """The learning curves: joint success and modelled return against fit episodes, one colour per cell and
+    population (authored and oracle as horizontal references)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -263,17 +273,19 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
                 ax.plot(xs, [s[f"fit{n}"][metric] for n in xs], "o-", color=color, label=f"{label} fitted")
             for ref, style in (("authored", ":"), ("oracle", "--")):
                 if ref in s and math.isfinite(s[ref][metric]):
-                    ax.axhline(s[ref][metric], color=color, linestyle=style, linewidth=1)
+                    ax.axhline(s[ref][metric], color=color, linestyle=style, linewidth=1.2, label=f"{label} {ref}")
         ax.set_xscale("log")
+        ax.set_xlim(20, 450)
+        ax.minorticks_off()
         ax.set_xticks(list(FIT_SIZES), [str(n) for n in FIT_SIZES])
         ax.set_xlabel("logged episodes used for the fit")
         ax.set_title(f"{title} (dotted: authored, dashed: oracle)")
     if not any(f"fit{n}" in r["summaries"] for r in results for n in FIT_SIZES):
         axes[0].text(0.5, 0.5, "fitted models not run yet\n(comity fit is not on this tree)", ha="center",
                      va="center", transform=axes[0].transAxes)  # fmt: skip
-    handles, labels = axes[0].get_legend_handles_labels()
+    handles, _ = axes[0].get_legend_handles_labels()
     if handles:
-        axes[0].legend(fontsize=7)
+        axes[0].legend(fontsize=6, loc="lower right", ncol=2)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
