@@ -5,7 +5,7 @@ world seeds for every controller) of:
 
 * ``authored``   the POGSMDP NPC planning with the scenario's own model;
 * ``unmodelled`` the same with the heavy-tailed unmodelled-delay component mixed into
-  every person delay (``--unmodelled``, :mod:`planner.delay_mixture`);
+  every person delay (``--unmodelled``, :mod:`planner.timing.delay_mixture`);
 * ``oracle``     the POGSMDP NPC planning with the oracle people model of the population
   (:func:`npc_agent.population_oracle.oracle_people_model`: the distributions the
   population really draws from);

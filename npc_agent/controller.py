@@ -117,7 +117,7 @@ class PlanOptions:
             :mod:`npc_agent.grounding`).
         shield: the social safety layer (:mod:`npc_agent.shield`) filters every grid move.
         unmodelled: weight of the unmodelled-delay component mixed into every person
-            event's delay before compiling (:func:`planner.delay_mixture.model_with_unmodelled`);
+            event's delay before compiling (:func:`planner.timing.delay_mixture.model_with_unmodelled`);
             0: the authored delays as they are.
     """
 
@@ -181,7 +181,7 @@ def _compile(scenario: Any, time_model: str, intent: str, options: PlanOptions, 
     opts = {"time_model": time_model, "intent": intent, "dt": options.dt, "max_phases": options.max_phases}
     model = scenario.model
     if options.unmodelled:  # only then in the key: the caches of the authored delays stay valid
-        from planner.delay_mixture import model_with_unmodelled
+        from planner.timing.delay_mixture import model_with_unmodelled
 
         opts["unmodelled"] = options.unmodelled
         model = model_with_unmodelled(model, options.unmodelled)

@@ -35,8 +35,8 @@ import numpy as np
 import yaml
 
 from npc_agent.population_file import PersonType, Population
-from planner.delay_mixture import Mixture
-from planner.delays import (
+from planner.timing.delay_mixture import Mixture
+from planner.timing.delays import (
     Delay,
     Deterministic,
     Empirical,

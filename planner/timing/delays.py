@@ -525,7 +525,7 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     ``dist``: ``deterministic``: value; ``exponential``: mean; ``uniform``: low, high;
     ``erlang``: k, mean; ``gamma``: shape, scale; ``weibull``: shape, scale;
     ``lognormal``: mu, sigma *or* mean, cv; ``empirical``: samples (a list);
-    ``mixture``: weights, of (a list of delay specs; :mod:`planner.delay_mixture`).
+    ``mixture``: weights, of (a list of delay specs; :mod:`planner.timing.delay_mixture`).
 
     Args:
         spec: the mapping.
@@ -547,8 +547,8 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
         known = ", ".join([*DELAY_KINDS, "mixture"])
         raise DelaySpecError("dist", f"delay spec: unknown dist {dist!r}; expected one of {known}")
     dist = dist.lower()
-    if dist == "mixture":  # a weighted mixture of delays (planner.delay_mixture)
-        from planner.delay_mixture import mixture_from_spec
+    if dist == "mixture":  # a weighted mixture of delays (planner.timing.delay_mixture)
+        from planner.timing.delay_mixture import mixture_from_spec
 
         return mixture_from_spec(spec, delay_from_spec)
     cls, keys = DELAY_KINDS[dist]

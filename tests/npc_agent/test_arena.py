@@ -140,8 +140,10 @@ def test_comity_arena_prints_json_and_a_plot(tmp_path, capsys, monkeypatch, npc_
     "argv, message",
     [
         (["--npc", "telepath"], "unknown controller"),
-        (["--players", "robots"], "expected scripted"),
-        (["--players", "scripted:grumpy"], "unknown preset"),
+        (["--players", "robots"], "unknown population 'robots'"),
+        (["--players", "scripted:grumpy"], "unknown population"),
+        (["--players", "missing/people.yaml"], "does not exist"),
+        (["--unmodelled", "1.5"], "weight in [0, 1)"),
         (["--set", "noise"], "KEY=VALUE"),
         (["--scenario", "no_such_scenario"], "no_such_scenario"),
         (["--episodes", "0"], "at least 1"),

@@ -8,8 +8,17 @@ import yaml
 
 from npc_agent.population_file import load_population, parse_population
 from npc_agent.population_oracle import delay_spec, oracle_people_model, scaled, write_oracle
-from planner.delay_mixture import Mixture
-from planner.delays import Deterministic, Empirical, Erlang, Exponential, Gamma, LogNormal, Uniform, delay_from_spec
+from planner.timing.delay_mixture import Mixture
+from planner.timing.delays import (
+    Deterministic,
+    Empirical,
+    Erlang,
+    Exponential,
+    Gamma,
+    LogNormal,
+    Uniform,
+    delay_from_spec,
+)
 from scenarios.loader import load_scenario
 from tests.npc_agent.test_population_file import LOGNORMAL
 

@@ -1,10 +1,10 @@
 """Finite mixtures of delays: ``{dist: mixture, weights: [0.7, 0.3], of: [DELAY, DELAY]}``.
 
 A mixture delay fires after a delay drawn from component ``i`` with probability
-``weights[i]``. It answers every :class:`planner.delays.Delay` question from its
+``weights[i]``. It answers every :class:`planner.timing.delays.Delay` question from its
 components (moments, CDF and survival are weighted sums; the quantile is found by
 bisection on the CDF), so the compiler's exact discretisation
-(:func:`planner.ph_fit.fit_dph`) builds its phases like any other delay's.
+(:func:`planner.timing.ph_fit.fit_dph`) builds its phases like any other delay's.
 
 Two uses:
 
@@ -27,8 +27,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from planner.delays import Delay, DelaySpecError, LogNormal, _check_order, _check_probabilities, _fmt
-from planner.errors import ModelError
+from planner.core.errors import ModelError
+from planner.timing.delays import Delay, DelaySpecError, LogNormal, _check_order, _check_probabilities, _fmt
 
 __all__ = [
     "UNMODELLED_CV",
@@ -153,7 +153,7 @@ def mixture_from_spec(spec: Mapping[str, object], build: object) -> Mixture:
     Args:
         spec: the mapping (times already in seconds).
         build: the function that builds a component from its spec
-            (:func:`planner.delays.delay_from_spec`); a component that is already a
+            (:func:`planner.timing.delays.delay_from_spec`); a component that is already a
             :class:`Delay` is taken as it is.
 
     Raises:
@@ -215,7 +215,7 @@ def model_with_unmodelled(model: Any, weight: float) -> Any:
     environment's events (a door's timer) keep theirs.
 
     Args:
-        model: a :class:`planner.pogsmdp.POGSMDPModel`.
+        model: a :class:`planner.pogsmdp.model.POGSMDPModel`.
         weight: the component's probability, in ``[0, 1)``.
 
     Raises:

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.delay_mixture import Mixture, model_with_unmodelled, unmodelled_delay, with_unmodelled
-from planner.delays import DelaySpecError, LogNormal, Uniform, delay_from_spec
-from planner.errors import ModelError
-from planner.ph_fit import fit_dph
+from planner.core.errors import ModelError
+from planner.timing.delay_mixture import Mixture, model_with_unmodelled, unmodelled_delay, with_unmodelled
+from planner.timing.delays import DelaySpecError, LogNormal, Uniform, delay_from_spec
+from planner.timing.ph_fit import fit_dph
 from scenarios.errors import ScenarioError
 from scenarios.loader import load_scenario, load_scenario_text
 
@@ -54,7 +54,7 @@ def test_bad_mixture_specs_name_the_key(spec, key):
 
 
 def _elevator_with(after: str) -> str:
-    text = (Path(__file__).resolve().parents[2] / "scenarios" / "data" / "elevator.yaml").read_text()
+    text = (Path(__file__).resolve().parents[3] / "scenarios" / "data" / "elevator.yaml").read_text()
     old = 'after: {dist: uniform, low: "${exit_low}", high: "${exit_high}"}'
     assert old in text
     return text.replace(old, after)
