@@ -161,3 +161,22 @@ def test_arena_refuses_a_population_for_another_scenario(capsys, tmp_path):
     assert main(["arena", "--scenario", "queue", "--npc", "reactive", "--episodes", "1", "--players", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("comity arena: error: --players:") and "written for scenario 'elevator'" in err
+
+
+def test_the_pettingzoo_env_s_scripted_seats_draw_their_type_each_episode_from_its_seed(tmp_path):
+    from game_server.env import parallel_env
+
+    path = tmp_path / "mix.yaml"
+    path.write_text(LOGNORMAL)
+
+    def types(seeds):
+        env = parallel_env("elevator", scripted={"player_0": f"scripted:{path}"})
+        out = []
+        for s in seeds:
+            env.reset(seed=s)
+            env.step({"npc_0": 0})
+            out.append(env._controllers["player_0"].person_type)
+        return out
+
+    first = types(range(30))
+    assert first == types(range(30)) and set(first) == {"brisk", "hesitant"}
