@@ -107,7 +107,9 @@ def _npc_seat(spec: Any) -> str:
 
 def _open_log(log_dir: str, scenario: Any, kind: str, index: int, seed: int, players: str, world: World) -> Any:
     from game_server.session_log import SessionLog, software_versions
+    from npc_agent.population_file import load_population
 
+    pop = load_population(players)
     log = SessionLog.create(log_dir, scenario.name, f"arena-{kind.replace(':', '_')}-{index:05d}")
     log.header(
         scenario=scenario.name,
@@ -115,7 +117,13 @@ def _open_log(log_dir: str, scenario: Any, kind: str, index: int, seed: int, pla
         seed=seed,
         instance=f"arena-{kind}-{index}",
         tick_hz=float(world.tick_hz),
-        conditions={"npc": kind, "players": players, "overrides": dict(scenario.overrides), "arena": True},
+        conditions={
+            "npc": kind,
+            "players": players,
+            "population": {"name": pop.name, "file": pop.file, "content_hash": pop.content_hash},
+            "overrides": dict(scenario.overrides),
+            "arena": True,
+        },
         versions=dict(software_versions()),
         seats={
             aid: {"role": world.roles[aid], "kind": "npc" if world.roles[aid] == "npc" else "scripted"}

@@ -180,3 +180,20 @@ def test_the_pettingzoo_env_s_scripted_seats_draw_their_type_each_episode_from_i
 
     first = types(range(30))
     assert first == types(range(30)) and set(first) == {"brisk", "hesitant"}
+
+
+def test_arena_session_logs_name_the_population_and_each_episode_s_types(tmp_path):
+    from game_server.session_log import read_log
+    from npc_agent.arena import ArenaConfig, run_arena
+
+    path = tmp_path / "mix.yaml"
+    path.write_text(LOGNORMAL)
+    cfg = ArenaConfig(scenario="elevator", npcs=("reactive",), players=str(path), episodes=3, seed=1,
+                      log_dir=str(tmp_path / "logs"))  # fmt: skip
+    recs = run_arena(cfg, progress=False)
+    logs = sorted((tmp_path / "logs").rglob("*.jsonl"))
+    assert len(logs) == 3
+    for rec, log in zip(recs, logs, strict=True):
+        data = read_log(log)
+        assert data.header["conditions"]["population"]["name"] == "lognormal_passengers"
+        assert data.footer["record"]["people_types"] == rec["people_types"]
