@@ -324,16 +324,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"people experiment: cells {', '.join(cells)}; populations {', '.join(pops)}; {args.episodes} episodes; "
           f"solver {args.time_limit:g} s; comity fit {fit}")  # fmt: skip
     results = []
+    stem = Path(args.out)
+    stem.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="people_experiment_") as tmp:
         for c in cells:
             for p in pops:
                 res = run_cell(c, p, args, Path(tmp))
                 print_cell(res)
                 results.append(res)
-                sys.stdout.flush()
-    stem = Path(args.out)
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    stem.with_suffix(".json").write_text(json.dumps(results, indent=1, default=str), encoding="utf-8")
+                sys.stdout.flush()  # the JSON so far after every cell: a long run interrupted keeps its cells
+                stem.with_suffix(".json").write_text(json.dumps(results, indent=1, default=str), encoding="utf-8")
     plot(results, stem.with_suffix(".png"))
     print(f"\nwrote {stem.with_suffix('.json')} and {stem.with_suffix('.png')}")
     return 0
