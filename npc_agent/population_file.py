@@ -59,6 +59,7 @@ __all__ = [
     "SeatPopulation",
     "load_population",
     "parse_population",
+    "population_controller_name",
     "resolve_population",
     "shipped_populations",
 ]
@@ -355,6 +356,14 @@ def resolve_population(name: str) -> Path:
     raise ValueError(
         f"unknown population {name!r}: a shipped one ({', '.join(shipped_populations())}) or a population.yaml"
     )
+
+
+def population_controller_name(name: str) -> str:
+    """The controller name (``scripted:NAME``) that plays population ``name`` (``polite``,
+    ``scripted:polite``, a path), for :func:`game_server.controllers.build_controller`."""
+    if name == "scripted":
+        return "scripted:polite"
+    return name if name.startswith("scripted:") else f"scripted:{name}"
 
 
 @cache

@@ -35,7 +35,7 @@ def test_a_served_instance_plays_the_population_and_logs_it(tmp_path: Path) -> N
             assert welcome["type"] == "welcome" and welcome["player_id"] == "player_0"
             await recv_until(ws, lambda m: m["type"] == "state" and m.get("tick", 0) >= 3)
             inst = next(iter(server.lobby.instances.values()))
-            scripted = inst.seats["player_1"].controller.inner  # its ScriptedPlayer, behind the server's adapter
+            scripted = inst.seats["player_1"].controller  # the seat's ScriptedPlayer
             assert scripted.population.name == "rude_second" and scripted.person_type == "player_1"
             assert scripted.params.rude == 0.9
             await ws.close()
