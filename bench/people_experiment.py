@@ -113,6 +113,13 @@ def _interim_overlay(scenario: Any, pm_path: Path) -> Any:
     return replace(scenario, model=model, content_hash=h)
 
 
+def _same_delays(a: Any, b: Any) -> bool:
+    """Whether two scenarios' models have the same events with equal delays."""
+    da = {e.name: e.delay for e in a.model.events}
+    db = {e.name: e.delay for e in b.model.events}
+    return da == db
+
+
 def _mean(xs: list[Any]) -> float:
     v = [float(x) for x in xs if x is not None]
     return sum(v) / len(v) if v else math.nan
@@ -181,10 +188,13 @@ def run_cell(cell: str, population: str, args: argparse.Namespace, workdir: Path
     oracle_path = workdir / f"oracle_{cell}_{population}.yaml"
     oracle = oracle_people_model(pop, sc)
     oracle_path.write_text(yaml.safe_dump(oracle, sort_keys=False), encoding="utf-8")
-    if oracle["events"]:
-        policy("oracle", apply_model(sc, oracle_path))
-    else:  # nothing the population draws is a model event: the oracle model is the authored one
+    oracle_sc = apply_model(sc, oracle_path)
+    if _same_delays(oracle_sc, sc):
+        # the population draws what the model says (or nothing the model times): the oracle model is the
+        # authored one, and solving it again would only add the solver's own variance where it does not converge
         records.extend(dict(r, kind="oracle") for r in records if r["kind"] == "authored")
+    else:
+        policy("oracle", oracle_sc)
     fitted: dict[str, str] = {}
     for n in args.fit_sizes:
         label = f"fit{n}"
