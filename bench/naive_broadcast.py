@@ -21,7 +21,8 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from game_server import protocol  # noqa: E402
-from game_server.seats import Member, _json_safe  # noqa: E402
+from game_server.jsonable import json_safe  # noqa: E402
+from game_server.seats import Member  # noqa: E402
 
 __all__ = ["NaiveBroadcast", "main"]
 
@@ -56,7 +57,7 @@ class NaiveBroadcast:
                         tuple(snap.get("objects", [])),
                         tuple(events),
                         tuple(notices),
-                        _json_safe(self.world.quest(you)) if you else None,
+                        json_safe(self.world.quest(you)) if you else None,
                         (),
                         snap.get("time"),
                     )

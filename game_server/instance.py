@@ -33,9 +33,9 @@ from typing import Any
 from game_server import protocol
 from game_server.broadcast import Broadcaster, BroadcasterFactory, SharedBroadcast, named_snapshot, public_events
 from game_server.controllers import Controller, SeatControllers
+from game_server.jsonable import json_safe
 from game_server.phases import Phase, PhaseError, next_phase
 from game_server.questionnaire_phase import Questionnaire
-from game_server.replay import trajectory_hash
 from game_server.seating import SeatTable
 from game_server.seats import (
     DEFAULT_QUESTIONNAIRE,
@@ -45,7 +45,6 @@ from game_server.seats import (
     Seat,
     SeatKind,
     TickStats,
-    _json_safe,
 )
 from game_server.session_log import (
     AnswerRecord,
@@ -152,7 +151,7 @@ class Instance:
 
     def welcome(self, seat: Seat | None, token: str, role: protocol.Role) -> protocol.Welcome:
         """The welcome message for a client who took ``seat`` (``None``: an observer)."""
-        quest = _json_safe(self.world.quest(seat.agent_id)) if seat is not None else None
+        quest = json_safe(self.world.quest(seat.agent_id)) if seat is not None else None
         phase = {Phase.WAITING: "waiting", Phase.RUNNING: "running"}.get(self.phase, "ended")
         return protocol.Welcome(
             seat.agent_id if seat else None,
@@ -305,7 +304,7 @@ class Instance:
                     },
                     questionnaire=tuple(self.config.questionnaire),
                     map=self._map,
-                    hash=trajectory_hash(self.world),
+                    hash=self.world.trajectory_hash(),
                 )
             )
         except (LogWriteError, FileExistsError) as exc:
@@ -383,7 +382,7 @@ class Instance:
         actions = self.seat_table.collect_actions()
         chat = self._apply_chat()
         try:
-            events = [e.to_dict() if hasattr(e, "to_dict") else _json_safe(e) for e in world.step(actions)]
+            events = [e.to_dict() if hasattr(e, "to_dict") else json_safe(e) for e in world.step(actions)]
         except ValueError as exc:  # a WorldError: should not happen (actions are validated)
             self._notices.append(f"world refused the actions: {exc}"[:200])
             events = []
@@ -401,7 +400,7 @@ class Instance:
                 objects=snap["objects"],
                 events=events,
                 chat=chat,
-                hash=trajectory_hash(world),
+                hash=world.trajectory_hash(),
                 beliefs=self.seat_table.beliefs(),
             )
         )
@@ -428,8 +427,8 @@ class Instance:
     def _take_outcome(self) -> None:
         """Record the world's outcome and metrics now (a world that fails to say leaves an ``error`` metric)."""
         try:
-            self.outcome = _json_safe(self.world.outcome())
-            self.metrics = _json_safe(self.world.metrics())
+            self.outcome = json_safe(self.world.outcome())
+            self.metrics = json_safe(self.world.metrics())
         except Exception as exc:
             self.outcome, self.metrics = None, {"error": str(exc)}
 

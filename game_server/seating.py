@@ -27,7 +27,8 @@ import numpy as np
 
 from game_server import protocol
 from game_server.controllers import SeatControllers
-from game_server.seats import InstanceConfig, Member, Seat, SeatKind, _action_name, _json_safe
+from game_server.jsonable import json_safe
+from game_server.seats import InstanceConfig, Member, Seat, SeatKind, _action_name
 
 __all__ = ["SeatTable"]
 
@@ -208,7 +209,7 @@ class SeatTable:
     def beliefs(self) -> dict[str, Any] | None:
         """The NPC controllers' beliefs (for the log), or ``None`` without any."""
         out = {
-            s.agent_id: _json_safe(s.controller.belief())
+            s.agent_id: json_safe(s.controller.belief())
             for s in self.seats.values()
             if s.role == "npc" and s.controller is not None
         }

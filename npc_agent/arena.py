@@ -32,11 +32,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from game_server.controllers import ControllerContext
-from game_server.replay import trajectory_hash
 from game_server.world import World
 from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyController, prepare
 from npc_agent.factory import npc_controller
 from npc_agent.population import fill_seats
+from npc_agent.shield import choke_cells, social_events
 from npc_agent.tracking import score_track
 
 if TYPE_CHECKING:
@@ -119,7 +119,9 @@ def _open_log(
     log_dir: str, scenario: Scenario, kind: str, index: int, seed: int, players: str, world: World
 ) -> SessionLog:
     from game_server.session_log import SessionLog, software_versions
+    from npc_agent.population_file import load_population
 
+    pop = load_population(players)
     log = SessionLog.create(log_dir, scenario.name, f"arena-{kind.replace(':', '_')}-{index:05d}")
     log.header(
         scenario=scenario.name,
@@ -127,7 +129,13 @@ def _open_log(
         seed=seed,
         instance=f"arena-{kind}-{index}",
         tick_hz=float(world.tick_hz),
-        conditions={"npc": kind, "players": players, "overrides": dict(scenario.overrides), "arena": True},
+        conditions={
+            "npc": kind,
+            "players": players,
+            "population": {"name": pop.name, "file": pop.file, "content_hash": pop.content_hash},
+            "overrides": dict(scenario.overrides),
+            "arena": True,
+        },
         versions=dict(software_versions()),
         seats={
             aid: {"role": world.roles[aid], "kind": "npc" if world.roles[aid] == "npc" else "scripted"}
@@ -135,7 +143,7 @@ def _open_log(
         },
         questionnaire=[],
         map=list(world.map_rows()),
-        hash=trajectory_hash(world),
+        hash=world.trajectory_hash(),
     )
     return log
 
@@ -166,8 +174,11 @@ def play_arena_episode(
     Returns:
         ``{kind, index, seed, npc_success, people_success, joint_success, reward,
         episode_s, npc_goal_s, ticks_blocking, ticks_blocked, deadlock, reason,
-        intentions, profile, decisions, resyncs, tracking}`` (``resyncs``: the NPC's
-        belief updates resynchronised after an observation of zero probability).
+        intentions, profile, decisions, resyncs, npc_bumps, choke_ticks, tracking,
+        people_types}``: ``resyncs`` counts the NPC's belief updates resynchronised after
+        an observation of zero probability under its model; ``npc_bumps`` and
+        ``choke_ticks`` are :func:`npc_agent.shield.social_events` summed over the
+        ticks; ``people_types`` is each scripted seat's person type this episode.
     """
     spec = scenario.world
     npc_id = _npc_seat(spec)
@@ -179,7 +190,8 @@ def play_arena_episode(
     log = _open_log(log_dir, scenario, kind, index, seed, players, world) if log_dir else None
     goals_series: dict[str, list[dict[str, float]]] = {}
     model_series: dict[str, list[dict[str, float]]] = {}
-    decisions = 0
+    decisions = bumps = choke_ticks = 0
+    chokes = choke_cells(world)
     items = list(controllers.items())
     while not world.done:
         actions = {sid: c.act(world, rng) for sid, c in items}
@@ -191,6 +203,9 @@ def play_arena_episode(
                 decisions += 1
                 for var, post in (d.get("intentions") or {}).items():
                     model_series.setdefault(var, []).append(post)
+        bump, holding = social_events(world, npc_id, actions, chokes)
+        bumps += bump
+        choke_ticks += holding
         events = world.step(actions)
         if log is not None:
             snap = world.snapshot()
@@ -203,7 +218,7 @@ def play_arena_episode(
                     "objects": snap["objects"],
                     "events": [e.to_dict() for e in events],
                     "chat": [],
-                    "hash": trajectory_hash(world),
+                    "hash": world.trajectory_hash(),
                     "beliefs": {npc_id: d} if d is not None else None,
                 }
             )
@@ -247,7 +262,12 @@ def play_arena_episode(
         "profile": "+".join(intentions[k] for k in sorted(intentions)) or "-",
         "decisions": decisions,
         "resyncs": npc.resyncs if isinstance(npc, PolicyController) else 0,
+        "npc_bumps": bumps,
+        "choke_ticks": choke_ticks,
         "tracking": tracking,
+        "people_types": {
+            sid: c.person_type for sid, c in controllers.items() if getattr(c, "person_type", None) is not None
+        },
     }
     if log is not None:
         log.footer(outcome=outcome, metrics=metrics, ticks=int(world.tick), reason="arena", finished=True, record=rec)

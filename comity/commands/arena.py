@@ -43,7 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--players",
         default="scripted:polite",
         metavar="P",
-        help="scripted preset of the other seats: scripted[:polite|rude|hesitant|slow|noisy] (default scripted:polite)",
+        help="the population of the other seats: a shipped one (polite, rude, hesitant, slow, noisy, "
+        "brisk_hesitant; also as scripted:NAME) or a population.yaml (default scripted:polite)",
     )
     parser.add_argument("--episodes", type=int, default=100, metavar="N", help="episodes per controller (default 100)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="the run's seed (default 0)")
@@ -56,6 +57,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="solver seconds (default 30)")
     parser.add_argument("--no-courtesy", action="store_true", help="policy NPCs do not step aside while waiting")
+    parser.add_argument(
+        "--no-shield",
+        action="store_true",
+        help="policy NPCs without the social safety layer (npc_agent.shield): to measure what it prevents",
+    )
+    parser.add_argument(
+        "--unmodelled",
+        type=float,
+        default=0.0,
+        metavar="W",
+        help="weight in [0, 1) of the heavy-tailed unmodelled-delay component mixed into every person "
+        "delay of the policy NPCs' models (default 0: the authored delays)",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary and records as JSON")
     parser.add_argument("--plot", metavar="FILE.png", help="write a plot of the summary")
     parser.add_argument(
@@ -95,13 +109,18 @@ def run(args: argparse.Namespace) -> int:
             return _error(f"--npc: unknown controller {k!r} (one of: {', '.join(KINDS)})")
     if not npcs:
         return _error("--npc: no controller given")
-    if not (args.players == "scripted" or args.players.startswith("scripted:")):
-        return _error(f"--players {args.players!r}: expected scripted[:PRESET]")
-    players = "scripted:polite" if args.players == "scripted" else args.players
-    from npc_agent.scripted import PRESETS
+    from npc_agent.population_file import load_population
+    from scenarios.errors import ScenarioError
 
-    if players.split(":", 1)[1] not in PRESETS:
-        return _error(f"--players: unknown preset {players!r} (one of: {', '.join('scripted:' + p for p in PRESETS)})")
+    players = "scripted:polite" if args.players == "scripted" else args.players
+    try:
+        population = load_population(players)
+    except ValueError as exc:
+        return _error(f"--players: {exc}")
+    except ScenarioError as exc:
+        return _error(f"--players: {exc}")
+    if not 0.0 <= args.unmodelled < 1.0:
+        return _error(f"--unmodelled {args.unmodelled}: expected a weight in [0, 1)")
     if args.episodes < 1 or args.workers < 1:
         return _error("--episodes and --workers must be at least 1")
     try:
@@ -110,6 +129,10 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
     if sc.world is None:
         return _error(f"scenario {sc.name!r} has no map/world section: the arena cannot play it")
+    try:
+        population.check(sc.world)
+    except ScenarioError as exc:
+        return _error(f"--players: {exc}")
     cfg = ArenaConfig(
         scenario=args.scenario,
         npcs=npcs,
@@ -120,7 +143,13 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
         log_dir=args.log_dir,
         overrides=overrides,
-        options=PlanOptions(solver=args.solver, time_limit=args.time_limit, courtesy=not args.no_courtesy),
+        options=PlanOptions(
+            solver=args.solver,
+            time_limit=args.time_limit,
+            courtesy=not args.no_courtesy,
+            shield=not args.no_shield,
+            unmodelled=args.unmodelled,
+        ),
         keep_series=bool(args.track_plot),
     )
     try:
@@ -134,6 +163,7 @@ def run(args: argparse.Namespace) -> int:
             "content_hash": sc.content_hash,
             "overrides": overrides,
             "players": players,
+            "population": {"name": population.name, "file": population.file, "content_hash": population.content_hash},
             "episodes": args.episodes,
             "seed": args.seed,
             "summary": summary,

@@ -42,28 +42,38 @@ _TINY = 1e-12
 
 
 class _BeliefSet:
-    """Distinct beliefs met so far, kept as a growing csr matrix."""
+    """Distinct beliefs met so far, kept sparse as a growing csr matrix."""
 
     def __init__(self, S: int) -> None:
         self.S = S
-        self._rows: list[np.ndarray] = []
         self._keys: set[bytes] = set()
+        self._blocks: list[sp.csr_array] = []
+        self._n = 0
         self._csr: sp.csr_array | None = None
 
     def __len__(self) -> int:
-        return len(self._rows)
+        return self._n
 
-    def add(self, beliefs: np.ndarray) -> None:
-        for row in beliefs:
-            key = np.round(row, 9).tobytes()
+    def add(self, beliefs: np.ndarray | sp.csr_array) -> None:
+        """Add the rows not met before (compared to 9 decimals)."""
+        B = sp.csr_array(beliefs)
+        keep = []
+        for i in range(B.shape[0]):
+            lo, hi = B.indptr[i], B.indptr[i + 1]
+            key = B.indices[lo:hi].tobytes() + np.round(B.data[lo:hi], 9).tobytes()
             if key not in self._keys:
                 self._keys.add(key)
-                self._rows.append(row)
-                self._csr = None
+                keep.append(i)
+        if keep:
+            self._blocks.append(B[np.asarray(keep)] if len(keep) < B.shape[0] else B)
+            self._n += len(keep)
+            self._csr = None
 
     def csr(self) -> sp.csr_array:
+        """Every belief as one ``(n, S)`` csr matrix."""
         if self._csr is None:
-            self._csr = sp.csr_array(np.vstack(self._rows))
+            self._csr = sp.csr_array(sp.vstack(self._blocks, format="csr"))
+            self._blocks = [self._csr]
         return self._csr
 
 
@@ -98,21 +108,31 @@ class SARSOPSolver:
         seed: seed of the random generator (sampling and stage order).
         corner_states: on models with at most this many states, the upper bound is also
             backed up at every corner (deterministic belief) after each round of stages.
+        startup_share: the blind lower bound and the fast informed bound stop improving
+            once these fractions of ``time_limit`` have passed (each is a valid bound
+            whenever it stops).
+        stage_every: seconds of trials between two rounds of stages (each round
+            re-reads every belief met, so rounds after every trial cost more than
+            they give).
     """
 
     name = "sarsop"
 
     def __init__(
         self,
-        gap_fraction: float | tuple[float, ...] = (0.5, 0.0),
+        gap_fraction: float | tuple[float, ...] = (0.95, 0.5),
         max_depth: int = 300,
         prune_growth: float = 1.5,
         max_iterations: int | None = None,
-        stage_share: float = 0.5,
+        stage_share: float = 0.25,
         n_sample: int = 2000,
         seed: int = 0,
         corner_states: int = 100,
+        startup_share: tuple[float, float] = (0.05, 0.15),
+        stage_every: float = 0.2,
     ) -> None:
+        self.startup_share = (float(startup_share[0]), float(startup_share[1]))
+        self.stage_every = stage_every
         self.corner_states = corner_states
         self.max_iterations = max_iterations
         self.stage_share = stage_share
@@ -167,8 +187,9 @@ class SARSOPSolver:
         t0 = time.perf_counter()
         prep = prepare(pomdp)
         A, Z, g = prep.A, prep.Z, prep.discount
-        lower = AlphaSet.blind(pomdp)
-        upper = Sawtooth(fib_q(prep).max(axis=0))
+        # Start-up bounds get a share of the time: both are valid whenever they stop.
+        lower = AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit)
+        upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0))
         b0 = prep.initial
         history: list[tuple[float, float, float | None]] = []
         history.append((time.perf_counter() - t0, lower.value(b0), upper.value(b0)))
@@ -229,24 +250,24 @@ class SARSOPSolver:
             for node in reversed(path):
                 self._backup(prep, node, lower, upper)
                 backups += 1
+                if time.perf_counter() - t0 >= time_limit:
+                    break  # the bounds stay valid: the shallower beliefs keep theirs
             points.add(np.vstack([node.b for node in path]))
             trials += 1
             kind_time[kind] += time.perf_counter() - trial_start
             now = time.perf_counter()
-            if self.stage_share > 0 and now - t0 < time_limit:
+            if self.stage_share > 0 and now - t0 < time_limit and now - since_stages >= self.stage_every:
                 # Perseus stages over every belief met so far: fast batched lower-bound
                 # backups, for as long as the trials since the last stages took (scaled by
                 # stage_share), or until they no longer improve any of these beliefs.
                 budget = (now - since_stages) * self.stage_share / (1.0 - self.stage_share)
                 Bs = points.csr()
                 vals = lower.values(Bs)
-                first = True
                 while True:
-                    deadline = t0 + time_limit if first else min(t0 + time_limit, now + budget)
+                    deadline = min(t0 + time_limit, now + budget)
                     old = vals
                     lower, vals, complete = perseus_stage(prep, Bs, lower, vals, rng, deadline=deadline)
                     stages += 1
-                    first = False
                     if not complete or float(np.max(vals - old)) < precision * (1.0 - g):
                         break
                     if time.perf_counter() >= min(t0 + time_limit, now + budget):
