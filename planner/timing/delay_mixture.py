@@ -179,7 +179,7 @@ def mixture_from_spec(spec: Mapping[str, object], build: object) -> Mixture:
         except ModelError as exc:
             raise DelaySpecError("of", f"delay spec for 'mixture': component {i}: {exc}") from None
     try:
-        return Mixture(tuple(weights), tuple(parts))  # type: ignore[arg-type]
+        return Mixture(tuple(weights), tuple(parts))
     except ModelError as exc:
         raise DelaySpecError("weights", str(exc)) from None
 
