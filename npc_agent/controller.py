@@ -283,12 +283,12 @@ def _solve(
 
 
 def _hidden_index(compiled: Compiled) -> dict[str, tuple[np.ndarray, ...]]:
-    meta = compiled.pomdp.meta
+    st = compiled.states
     out: dict[str, tuple[np.ndarray, ...]] = {}
-    for name in meta.get("hidden", []):
-        v = list(meta["variables"]).index(name)
-        col = meta["state_values"][:, v]
-        out[name] = tuple(np.flatnonzero(col == i) for i in range(len(meta["values"][v])))
+    for name in st.hidden:
+        v = st.variable_index(name)
+        col = st.state_values[:, v]
+        out[name] = tuple(np.flatnonzero(col == i) for i in range(len(st.values[v])))
     return out
 
 

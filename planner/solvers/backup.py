@@ -13,6 +13,8 @@ entries) and builds vectors only for each belief's best action.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -49,11 +51,13 @@ class AlphaSet:
         self.K = K
 
     @classmethod
-    def blind(cls, pomdp: POMDP) -> AlphaSet:
+    def blind(cls, pomdp: POMDP, deadline: float = math.inf) -> AlphaSet:
         """The blind policies' vectors (:func:`~planner.solvers.mdp.blind_lower_bound`), one per action.
 
         Args:
             pomdp: the model; must be discounted.
+            deadline: a ``time.perf_counter()`` value at which to stop improving them
+                (they are lower bounds whenever they stop).
 
         Returns:
             A set whose vector ``a`` is "always take action ``a``", labelled with action ``a``.
@@ -61,7 +65,7 @@ class AlphaSet:
         Raises:
             planner.core.errors.ModelError: if the model is undiscounted.
         """
-        alphas = blind_lower_bound(pomdp)
+        alphas = blind_lower_bound(pomdp, deadline=deadline)
         return cls(alphas, np.arange(alphas.shape[0]))
 
     def __len__(self) -> int:
@@ -83,8 +87,18 @@ class AlphaSet:
 
     def add_many(self, alphas: np.ndarray, actions: np.ndarray) -> None:
         """Append vectors ``(n, S)`` with their actions."""
-        for alpha, a in zip(alphas, actions, strict=True):
-            self.add(alpha, int(a))
+        alphas = np.atleast_2d(alphas)
+        n = alphas.shape[0]
+        if self.K + n > self.GT.shape[1]:
+            cap = max(2 * self.K, self.K + n)
+            GT = np.full((self.S, cap), PAD)
+            GT[:, : self.K] = self.GT[:, : self.K]
+            acts = np.zeros(cap, dtype=np.int64)
+            acts[: self.K] = self.actions[: self.K]
+            self.GT, self.actions = GT, acts
+        self.GT[:, self.K : self.K + n] = alphas.T
+        self.actions[self.K : self.K + n] = actions
+        self.K += n
 
     def keep(self, columns: np.ndarray) -> None:
         """Keep only the given columns (in their order), dropping the others."""
