@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from game_server.replay import ReplayError, load_world_for, trajectory_hash
+from game_server.replay import ReplayError, load_world_for
 from game_server.session_log import LogError, SessionLogContents, read_log
 from game_server.world.abstraction import AbstractionMissing, Abstractor
 
@@ -198,7 +198,7 @@ def read_abstract_trajectory(
         except (WorldError, ValueError) as e:
             raise TrajectoryError(f"{path}:{lineno}: the logged actions are not valid: {e}") from None
         want = line.get("hash")
-        if want is not None and trajectory_hash(world) != want:
+        if want is not None and world.trajectory_hash() != want:
             raise TrajectoryError(
                 f"{path}:{lineno}: the re-simulated state after tick {world.tick} differs from the logged one"
             )

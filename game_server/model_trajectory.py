@@ -236,7 +236,7 @@ def support_check(traj: Any, compiled: Any, model: POGSMDPModel, dt: float | Non
         move grounds to (every action if none does).
     """
     pomdp = compiled.pomdp
-    sv = pomdp.meta["state_values"]
+    sv = compiled.states.state_values
     steps, last = model_steps(traj, model, dt)
     names = list(pomdp.actions)
     states = [s.state for s in steps] + [last]

@@ -39,6 +39,9 @@ METRICS = (
     "ticks_blocking",
     "ticks_blocked",
     "deadlock",
+    "npc_bumps",
+    "choke_ticks",
+    "resyncs",
 )
 #: The 0/1 metrics (Wilson intervals).
 BINARY = frozenset({"npc_success", "people_success", "joint_success", "deadlock"})
@@ -211,6 +214,8 @@ def format_table(summary: dict[str, Any]) -> str:
         ("blocking", "ticks_blocking", 1, False),
         ("blocked", "ticks_blocked", 1, False),
         ("deadlock %", "deadlock", 0, True),
+        ("bumps", "npc_bumps", 2, False),
+        ("choke", "choke_ticks", 2, False),
         ("resyncs", "resyncs", 2, False),
     ]
     ctl = summary["controllers"]

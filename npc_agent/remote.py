@@ -108,6 +108,7 @@ class RemoteNPC:
         name: the display name in ``hello``.
         seed: seed of the shadow world's observation noise and the controller's generator.
         timeout: seconds to wait for the welcome.
+        secret: the server's NPC secret (printed by ``comity serve``), sent in ``hello``.
     """
 
     def __init__(
@@ -119,8 +120,10 @@ class RemoteNPC:
         name: str = "NPC",
         seed: int = 0,
         timeout: float = 10.0,
+        secret: str | None = None,
     ) -> None:
         self.url = url
+        self.secret = secret
         self.scenario = scenario
         self.controller = controller
         self.name = name
@@ -153,7 +156,7 @@ class RemoteNPC:
 
         rng = np.random.default_rng([self.seed, 7])
         async with connect(self.url, open_timeout=self.timeout, compression=None) as ws:
-            await ws.send(protocol.encode(protocol.Hello(self.name, None, "npc", None)))
+            await ws.send(protocol.encode(protocol.Hello(self.name, None, "npc", None, self.secret)))
             shadow: ShadowWorld | None = None
             try:
                 async for frame in ws:

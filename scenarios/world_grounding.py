@@ -41,12 +41,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from scenarios.world_abstraction import AbstractionSpec, parse_abstraction
-
-if TYPE_CHECKING:
-    from scenarios.world_spec import MapSpec
+from scenarios.world_fields import FieldReader, show
+from scenarios.world_map import MapSpec, region_name
 
 __all__ = [
     "ActionGrounding",
@@ -158,10 +157,8 @@ class GroundingSpec:
 
 
 def _parse_feature(
-    p: Any, mp: MapSpec, objects: Mapping, seats: Mapping, name: str, raw: Any, path: tuple
+    p: FieldReader, mp: MapSpec, objects: Mapping, seats: Mapping, name: str, raw: Any, path: tuple
 ) -> FeatureSpec:
-    from scenarios.world_spec import _region, _show
-
     f = p.mapping(raw, path, f"feature {name!r}")
     if len(f) != 1:
         raise p.err(path, f"a feature is one kind: {{KIND: {{...}}}} with KIND one of {', '.join(FEATURE_KINDS)}")
@@ -173,23 +170,23 @@ def _parse_feature(
     p.keys(args, kp, ("agent", "region", "object", "state", "ticks"))
     agent = args.get("agent", "self")
     if agent != "self" and agent not in seats:
-        raise p.err(kp + ("agent",), f"agent must be 'self' or a seat ({', '.join(seats)}), got {_show(agent)}")
+        raise p.err(kp + ("agent",), f"agent must be 'self' or a seat ({', '.join(seats)}), got {show(agent)}")
     region = obj = state = None
     ticks = 1
     if kind in ("in_region", "distance", "count_in_region", "moved_toward", "free_ahead"):
         if "region" not in args:
             raise p.err(kp, f"{kind} needs 'region'")
-        region = _region(p, mp, args["region"], kp + ("region",))
+        region = region_name(p, mp, args["region"], kp + ("region",))
     if kind in ("object_state", "time_in_state"):
         if "object" not in args:
             raise p.err(kp, f"{kind} needs 'object'")
         obj = args["object"]
         if obj not in objects:
-            raise p.err(kp + ("object",), f"unknown object {_show(obj)} (world.objects has: {', '.join(objects)})")
+            raise p.err(kp + ("object",), f"unknown object {show(obj)} (world.objects has: {', '.join(objects)})")
         if kind == "object_state":
             state = args.get("state")
             if state not in objects[obj].states:
-                raise p.err(kp + ("state",), f"state {_show(state)} is not one of {list(objects[obj].states)}")
+                raise p.err(kp + ("state",), f"state {show(state)} is not one of {list(objects[obj].states)}")
     if kind in ("stood_still", "moves_in"):
         ticks = int(p.number(args.get("ticks", 1), kp + ("ticks",), "ticks", minimum=1))
         if kind == "moves_in" and ticks > 8:
@@ -198,7 +195,7 @@ def _parse_feature(
 
 
 def _parse_channel(
-    p: Any, name: str | None, raw: Any, path: tuple, fnames: set[str], params: Mapping[str, float]
+    p: FieldReader, name: str | None, raw: Any, path: tuple, fnames: set[str], params: Mapping[str, float]
 ) -> ObservationChannel:
     o = p.mapping(raw, path, "observation channel")
     p.keys(o, path, ("rules", "noise"))
@@ -254,7 +251,7 @@ def _parse_channel(
     return ObservationChannel(name, tuple(symbols), tuple(rules), tuple(noise))
 
 
-def _model_observations(p: Any) -> dict[str, tuple[str, ...]]:
+def _model_observations(p: FieldReader) -> dict[str, tuple[str, ...]]:
     """The model's observation variables and their symbols, from ``model.observations`` (in order)."""
     data = p.doc.data if isinstance(p.doc.data, dict) else {}
     model = data.get("model") if isinstance(data.get("model"), dict) else {}
@@ -268,7 +265,7 @@ def _model_observations(p: Any) -> dict[str, tuple[str, ...]]:
 
 
 def _check_model_observations(
-    p: Any, channels: list[ObservationChannel], op: tuple, written: bool
+    p: FieldReader, channels: list[ObservationChannel], op: tuple, written: bool
 ) -> list[ObservationChannel]:
     """Check the channels against ``model.observations``; return them in the model's order.
 
@@ -316,21 +313,19 @@ def _check_model_observations(
 
 
 def _parse_action(
-    p: Any, mp: MapSpec, name: str, a: Any, pp: tuple, events: Mapping[str, Any] | None
+    p: FieldReader, mp: MapSpec, name: str, a: Any, pp: tuple, events: Mapping[str, Any] | None
 ) -> ActionGrounding:
     """One entry of ``grounding.actions``: a plain kind, or a mapping of one kind key and options."""
-    from scenarios.world_spec import _region, _show
-
     bad = (
         "an action grounds to stay, interact, a direction, {toward|away: REGION} or "
-        f"{{queue_end: {{line, front}}}} (with options {', '.join(_OPTION_KEYS)} in the mapping form), got {_show(a)}"
+        f"{{queue_end: {{line, front}}}} (with options {', '.join(_OPTION_KEYS)} in the mapping form), got {show(a)}"
     )
     options: dict[str, Any] = {}
     if isinstance(a, dict):
         p.keys(a, pp, _KIND_KEYS + _OPTION_KEYS)
         kinds = [k for k in _KIND_KEYS if k in a]
         if len(kinds) != 1:
-            raise p.err(pp, f"an action's mapping needs exactly one of {', '.join(_KIND_KEYS)}; got {_show(a)}")
+            raise p.err(pp, f"an action's mapping needs exactly one of {', '.join(_KIND_KEYS)}; got {show(a)}")
         options = {k: a[k] for k in _OPTION_KEYS if k in a}
         k = kinds[0]
         if k == "do":
@@ -339,13 +334,13 @@ def _parse_action(
         else:
             a = {k: a[k]}
     if "noop" in options and options["noop"] not in NOOP_RULES:
-        raise p.err(pp + ("noop",), f"noop must be one of {', '.join(NOOP_RULES)}, got {_show(options['noop'])}")
+        raise p.err(pp + ("noop",), f"noop must be one of {', '.join(NOOP_RULES)}, got {show(options['noop'])}")
     if "persist" in options and not isinstance(options["persist"], bool):
-        raise p.err(pp + ("persist",), f"persist must be true or false, got {_show(options['persist'])}")
+        raise p.err(pp + ("persist",), f"persist must be true or false, got {show(options['persist'])}")
     timed = options.get("timed_by", ())
     timed = (timed,) if isinstance(timed, str) else timed
     if not isinstance(timed, list | tuple) or not all(isinstance(e, str) for e in timed):
-        raise p.err(pp + ("timed_by",), f"timed_by must be an event name or a list of them, got {_show(timed)}")
+        raise p.err(pp + ("timed_by",), f"timed_by must be an event name or a list of them, got {show(timed)}")
     for e in timed:
         if events is not None and e not in events:
             raise p.err(pp + ("timed_by",), f"no model event {e!r} (events: {', '.join(events)})")
@@ -356,24 +351,26 @@ def _parse_action(
         return ActionGrounding(name, "direction", direction=a, **extra)
     if isinstance(a, dict) and len(a) == 1 and next(iter(a)) in ("toward", "away"):
         k = next(iter(a))
-        return ActionGrounding(name, k, region=_region(p, mp, a[k], pp + (k,)), **extra)
+        return ActionGrounding(name, k, region=region_name(p, mp, a[k], pp + (k,)), **extra)
     if isinstance(a, dict) and len(a) == 1 and next(iter(a)) == "queue_end":
         q = p.mapping(a["queue_end"], pp + ("queue_end",), "queue_end")
         p.keys(q, pp + ("queue_end",), ("line", "front"))
         for k in ("line", "front"):
             if k not in q:
                 raise p.err(pp + ("queue_end",), f"queue_end needs '{k}' (a region)")
-        line = _region(p, mp, q["line"], pp + ("queue_end", "line"))
-        front = _region(p, mp, q["front"], pp + ("queue_end", "front"))
+        line = region_name(p, mp, q["line"], pp + ("queue_end", "line"))
+        front = region_name(p, mp, q["front"], pp + ("queue_end", "front"))
         return ActionGrounding(name, "queue_end", region=line, front=front, **extra)
     raise p.err(pp, bad)
 
 
-def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[str, float], raw: Any) -> GroundingSpec:
+def parse_grounding(
+    p: FieldReader, mp: MapSpec, world: dict[str, Any], params: Mapping[str, float], raw: Any
+) -> GroundingSpec:
     """Parse the ``grounding:`` section (see module docstring).
 
     Args:
-        p: the located-error helper of :mod:`scenarios.world_spec`.
+        p: the located-error reader (:class:`scenarios.world_fields.FieldReader`).
         mp: the parsed map.
         world: the parsed ``world:`` section (``seats``, ``objects``).
         params: the model's numeric parameters.
@@ -386,15 +383,13 @@ def parse_grounding(p: Any, mp: MapSpec, world: dict[str, Any], params: Mapping[
         ScenarioError: on unknown feature kinds, regions, objects, seats or features; a
             symbol the model does not declare; bad noise; an action that does not ground.
     """
-    from scenarios.world_spec import _show
-
     path: tuple = ("grounding",)
     g = p.mapping(raw, path, "grounding")
     p.keys(g, path, ("observer", "features", "observations", "actions", "abstraction"))
     seats = world["seats"]
     observer = g.get("observer", next((s for s in seats if seats[s].role == "npc"), next(iter(seats))))
     if observer not in seats:
-        raise p.err(path + ("observer",), f"observer must be a seat ({', '.join(seats)}), got {_show(observer)}")
+        raise p.err(path + ("observer",), f"observer must be a seat ({', '.join(seats)}), got {show(observer)}")
     features = []
     fp = path + ("features",)
     for name, f in p.mapping(g.get("features", {}), fp, "features").items():

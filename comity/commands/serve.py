@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -19,7 +20,7 @@ if TYPE_CHECKING:
 
 from comity.commands._scenario_args import add_people_model_argument
 
-__all__ = ["HELP", "add_arguments", "build_server", "parse_seats", "run", "seat_controllers"]
+__all__ = ["HELP", "add_arguments", "build_server", "parse_seats", "run", "seat_controllers", "server_limits"]
 
 HELP = "run the game server"
 DESCRIPTION = (
@@ -50,6 +51,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="seat kinds, e.g. player_0=human,player_1=scripted (kinds: human, npc, remote, scripted); "
         "unnamed seats: the NPC seat per --npc, the first person seat human, the rest scripted",
     )
+    parser.add_argument(
+        "--players",
+        default="scripted:polite",
+        metavar="P",
+        help="the population of the scripted seats: a shipped one (polite, rude, hesitant, slow, noisy, "
+        "brisk_hesitant; also as scripted:NAME) or a population.yaml (default scripted:polite)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the first instance (default 0)")
     parser.add_argument("--grace", type=float, default=30.0, help="seconds a dropped person's seat is held")
     parser.add_argument("--max-ticks", type=int, default=100_000, help="hard cap on an episode's ticks")
@@ -61,10 +69,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="instruments asked at the end: custom, godspeed, nasa_tlx or YAML paths (default custom)",
     )
     parser.add_argument(
-        "--broadcast",
-        choices=("shared", "naive"),
-        default="shared",
-        help="state fan-out: shared (default) or naive (per-client encode, awaited sends; for bench/load.py)",
+        "--npc-secret",
+        default=None,
+        metavar="SECRET",
+        help="the secret a remote NPC (comity npc --secret) must send to take the NPC seat "
+        "(default: $COMITY_NPC_SECRET, else a new random one, printed at start)",
+    )
+    parser.add_argument(
+        "--allow-npc-takeover",
+        action="store_true",
+        help="let any client take the NPC seat without the secret (only where no stranger can connect)",
+    )
+    parser.add_argument(
+        "--max-instances-per-address",
+        type=int,
+        default=16,
+        metavar="N",
+        help="episodes one address may have waiting or running at once (0: no limit; default 16)",
+    )
+    parser.add_argument(
+        "--hello-rate",
+        type=float,
+        default=2.0,
+        metavar="R",
+        help="hellos a second one address may send on average, 20 at once (0: no limit; default 2)",
     )
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="scenario parameter")
     add_people_model_argument(parser)
@@ -119,7 +147,8 @@ def seat_controllers(npc: str, people: str = "scripted:polite", scenario: Scenar
             controller: an NPC connects with role npc) or an NPC controller name of
             :mod:`npc_agent.factory` (``pogsmdp``, ``pomdp``, ``mdp``, ``reactive``, with
             options such as ``pogsmdp:time_limit=3``).
-        people: the scripted preset for seats no person takes.
+        people: the population of the seats no person takes (a shipped name,
+            ``scripted:NAME`` or a population file).
         scenario: the loaded scenario (needed by the policy kinds, which compile and
             solve it here, before the server starts).
 
@@ -144,7 +173,7 @@ def seat_controllers(npc: str, people: str = "scripted:polite", scenario: Scenar
     if kind in KINDS and kind != "reactive" and scenario is None:
         raise ValueError(f"--npc {npc}: a policy NPC needs its scenario")
     out = SeatControllers(None if npc == "remote" else npc, people, scenario)
-    out.build("probe", "person")  # validates the preset name
+    out.build("probe", "person")  # validates the population
     if out.npc is not None:
         if kind in KINDS:
             print(f"comity: preparing the {npc} NPC (compile and solve, cached)...", file=sys.stderr)
@@ -176,24 +205,36 @@ def build_server(
     fsync_every: int = 0,
     overrides: dict[str, str] | None = None,
     questionnaire_timeout_s: float = 300.0,
-    broadcast: str = "shared",
     questionnaire: str = "custom",
     start_on_action: bool = False,
+    players: str = "scripted:polite",
+    broadcaster: Any = None,
+    limits: dict[str, Any] | None = None,
     people_model: str | None = None,
 ) -> Any:
     """Load the scenario and build a :class:`~game_server.server.GameServer` (not started).
 
-    ``people_model`` (a file) is applied to the scenario the NPC plans with; the world
-    is the scenario's own, and the log header records the people model.
+    ``players`` is the population of the scripted seats (:mod:`npc_agent.population_file`);
+    its name and content hash go into every session log's ``conditions``. ``people_model``
+    (a file) is applied to the scenario the NPC plans with; the world is the scenario's
+    own, and the log header records the people model.
+
+    Args:
+        broadcaster: a state fan-out factory instead of the server's own (the load
+            benchmark's naive one).
+        limits: :class:`~game_server.server.ServerConfig` fields (``npc_secret``,
+            ``allow_npc_takeover``, ``max_instances_per_address``, ``hello_rate`` ...).
 
     Raises:
-        ScenarioError: if the scenario or the people model cannot be loaded or do not fit.
-        ValueError: for a scenario without a world, a bad ``seats`` or ``npc``.
+        ScenarioError: if the scenario, the population file or the people model cannot be
+            loaded, or the population or the people model does not fit the scenario.
+        ValueError: for a scenario without a world, a bad ``seats``, ``npc`` or ``players``.
     """
     from game_server.instance import InstanceConfig, SeatKind
     from game_server.questionnaires import questionnaire_items
     from game_server.server import GameServer, ServerConfig
     from game_server.world import World
+    from npc_agent.population_file import load_population, population_controller_name
     from scenarios.loader import load_scenario
     from scenarios.people_model import people_model_info
 
@@ -204,11 +245,14 @@ def build_server(
         sc = apply_people_model(sc, load_people_model(people_model))
     if sc.world is None:
         raise ValueError(f"scenario {sc.name!r} has no map/world section: it cannot be played")
+    population = load_population(players)
+    population.check(sc.world)
     probe = World(sc.world, seed)
     seat_kinds = parse_seats(seats, tuple(probe.agent_ids))
     for agent in probe.agent_ids:
         if probe.roles[agent] == "npc" and agent not in seat_kinds:
             seat_kinds[agent] = "remote" if npc == "remote" else "npc"
+    humans = any(seat_kinds.get(a, "human") == "human" for a in probe.agent_ids if probe.roles[a] == "person")
     config = InstanceConfig(
         scenario=sc.name,
         content_hash=sc.log_hash,
@@ -223,11 +267,13 @@ def build_server(
             "overrides": dict(overrides or {}),
             "world_tick_hz": sc.tick_hz,
             "questionnaire": questionnaire,
-            "people_model": people_model_info(sc, "people"),
+            "players": players,
+            "population": {"name": population.name, "file": population.file, "content_hash": population.content_hash},
+            "people_model": people_model_info(sc, "people" if humans else players),
         },
         fsync_every=fsync_every,
         questionnaire_timeout_s=questionnaire_timeout_s,
-        broadcast=broadcast,
+        broadcaster=broadcaster,
         questionnaire=questionnaire_items(_instruments(questionnaire)),
         start_on_action=start_on_action,
     )
@@ -235,15 +281,48 @@ def build_server(
     return GameServer(
         config,
         lambda s: World(world_spec, s),
-        seat_controllers(npc, scenario=sc),
-        ServerConfig(host=host, port=port),
+        seat_controllers(npc, people=population_controller_name(players), scenario=sc),
+        ServerConfig(host=host, port=port, **(limits or {})),
         seed=seed,
     )
 
 
+def server_limits(args: argparse.Namespace) -> dict[str, Any]:
+    """The :class:`~game_server.server.ServerConfig` limits from ``comity serve``'s options.
+
+    The NPC secret is ``--npc-secret``, else ``$COMITY_NPC_SECRET``, else a new random one.
+
+    Raises:
+        ValueError: if the secret is not 16 to 128 of ``A-Za-z0-9_-`` or a limit is negative.
+    """
+    import os
+    import re
+    import secrets
+
+    secret = args.npc_secret or os.environ.get("COMITY_NPC_SECRET") or secrets.token_urlsafe(18)
+    if not re.fullmatch(r"[A-Za-z0-9_-]{16,128}", secret):
+        raise ValueError("--npc-secret: use 16 to 128 characters from A-Z, a-z, 0-9, '_' and '-'")
+    if args.max_instances_per_address < 0:
+        raise ValueError(f"--max-instances-per-address: {args.max_instances_per_address} is negative")
+    if args.hello_rate < 0:
+        raise ValueError(f"--hello-rate: {args.hello_rate:g} is negative")
+    return {
+        "npc_secret": secret,
+        "allow_npc_takeover": bool(args.allow_npc_takeover),
+        "max_instances_per_address": args.max_instances_per_address,
+        "hello_rate": args.hello_rate,
+    }
+
+
+def _npc_line(srv: Any) -> str:
+    """The console line that gives the operator the NPC secret."""
+    if srv.config.allow_npc_takeover:
+        return "comity serve: any client may take the NPC seat (--allow-npc-takeover)"
+    return f"comity serve: NPC secret {srv.config.npc_secret} (comity npc URL --secret SECRET)"
+
+
 def _run_study(args: argparse.Namespace) -> int:
     """``comity serve --study STUDY.yaml`` (the study logic lives in :mod:`game_server.study`)."""
-    from game_server.server import run_server
     from game_server.study import StudyError, build_study_server
     from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
@@ -259,6 +338,7 @@ def _run_study(args: argparse.Namespace) -> int:
             grace=args.grace,
             max_ticks=args.max_ticks,
             fsync_every=args.fsync_every,
+            limits=server_limits(args),
         )
     except (StudyError, ScenarioError, PlannerError, ValueError) as exc:
         return _error(str(exc))
@@ -267,18 +347,31 @@ def _run_study(args: argparse.Namespace) -> int:
 
     def ready(srv: Any) -> None:
         print(f"{msg} on ws://{args.host}:{srv.port}", file=sys.stderr)
+        print(_npc_line(srv), file=sys.stderr)
+
+    return _serve(server, ready)
+
+
+def _serve(server: Any, ready: Callable[[Any], None]) -> int:
+    """Run the server until SIGINT/SIGTERM; 2 if it cannot listen (only that is reported as such)."""
+    from game_server.server import ListenError, run_server
 
     try:
         asyncio.run(run_server(server, ready=ready))
-    except OSError as exc:
-        return _error(f"cannot listen on {args.host}:{args.port}: {exc}")
+    except ListenError as exc:
+        return _error(str(exc))
     return 0
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run ``comity serve`` until SIGINT/SIGTERM. Returns 0, or 2 on bad input."""
+def run(args: argparse.Namespace, *, broadcaster: Any = None) -> int:
+    """Run ``comity serve`` until SIGINT/SIGTERM. Returns 0, or 2 on bad input.
+
+    Args:
+        args: the parsed options.
+        broadcaster: a state fan-out factory instead of the server's own (the load
+            benchmark's naive one, ``bench/naive_broadcast.py``).
+    """
     from comity.commands._scenario_args import ScenarioArgumentError, parse_overrides
-    from game_server.server import run_server
     from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
 
@@ -302,9 +395,11 @@ def run(args: argparse.Namespace) -> int:
             max_ticks=args.max_ticks,
             fsync_every=args.fsync_every,
             overrides=overrides,
-            broadcast=args.broadcast,
             questionnaire=args.questionnaire,
             start_on_action=args.start_on_action,
+            players=args.players,
+            broadcaster=broadcaster,
+            limits=server_limits(args),
             people_model=args.people_model,
         )
     except (ScenarioError, PlannerError, ValueError) as exc:
@@ -312,9 +407,6 @@ def run(args: argparse.Namespace) -> int:
 
     def ready(srv: Any) -> None:
         print(f"comity serve: listening on ws://{args.host}:{srv.port} (scenario {args.scenario})", file=sys.stderr)
+        print(_npc_line(srv), file=sys.stderr)
 
-    try:
-        asyncio.run(run_server(server, ready=ready))
-    except OSError as exc:
-        return _error(f"cannot listen on {args.host}:{args.port}: {exc}")
-    return 0
+    return _serve(server, ready)

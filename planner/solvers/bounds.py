@@ -12,6 +12,9 @@
 
 from __future__ import annotations
 
+import math
+import time
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -19,49 +22,66 @@ from planner.solvers.model import Prepared
 
 __all__ = ["Sawtooth", "fib_q"]
 
-#: Models with at most this many states keep a dense copy of the points for evaluation.
+#: Models with at most this many states keep a dense indicator of the points' supports:
+#: the points whose support lies inside a query's are found by one BLAS product.
 _DENSE_MAX_STATES = 300
-#: A query uses the dense path while rows * points * states stays below this.
-_DENSE_MAX_WORK = 6_000_000
 _CHUNK = 2_000_000
 
 
-def fib_q(prep: Prepared, epsilon: float = 1e-6, max_iter: int = 10_000) -> np.ndarray:
+def fib_q(prep: Prepared, epsilon: float = 1e-6, max_iter: int = 10_000, deadline: float = math.inf) -> np.ndarray:
     """The fast informed bound's vectors, by iteration from ``max R / (1 - discount)``.
 
     Every iterate is an upper bound (the operator is monotone and the start is above
-    its fixed point), so stopping early is safe.
+    its fixed point), so stopping early, at ``deadline``, is safe. When every row of
+    ``T`` sums to 1 the operator shifts constants by ``discount``, so MacQueen's bounds
+    hold: the fixed point lies between ``H Q + discount / (1 - discount) * min(H Q - Q)``
+    and the same with ``max``; the result is the upper one (tighter than ``H Q``) and
+    the loop stops once the two are within ``epsilon``.
 
     Args:
         prep: the prepared model (discounted).
-        epsilon: stop once no entry changes more than this.
+        epsilon: stop once the bounds on the fixed point are this close (or, for a model
+            whose rows do not sum to 1, once no entry changes more than this).
         max_iter: the most iterations.
+        deadline: a ``time.perf_counter()`` value after which to stop.
 
     Returns:
         ``(A, S)``; row ``a`` is ``Q_a``.
     """
     S, A, g = prep.S, prep.A, prep.discount
-    # Per action, the non-zero rows (o, s) of M[a][o] stacked: a row's maximum over the
-    # next action's vector is summed into its state s (zero rows contribute nothing).
-    Mv, row_state = [], []
+    # The non-zero rows (a, o, s) of every M[a][o], stacked: a row's maximum over the
+    # next action's vector is summed into its (a, s) entry (zero rows contribute nothing).
+    Mv, keys_l = [], []
     for a in range(A):
         c = prep.Mh[a].tocoo()
         o = c.col // S
         keys, inv = np.unique(o * S + c.row, return_inverse=True)
         Mv.append(sp.csr_array((c.data, (inv, c.col - o * S)), shape=(keys.size, S)))
-        row_state.append(keys % S)
-    Q = np.full((A, S), prep.R.max() / (1.0 - g))
-    for _ in range(max_iter):
-        QT = np.ascontiguousarray(Q.T)
-        new = np.empty_like(Q)
-        for a in range(A):
-            best = (Mv[a] @ QT).max(axis=1)
-            new[a] = prep.R[a] + g * np.bincount(row_state[a], weights=best, minlength=S)
-        delta = float(np.max(np.abs(new - Q)))
+        keys_l.append(a * S + keys % S)
+    Mstack = sp.csr_array(sp.vstack(Mv, format="csr"))
+    row_key = np.concatenate(keys_l)
+    rowsum = np.bincount(row_key, weights=np.asarray(Mstack.sum(axis=1)).ravel(), minlength=A * S)
+    stochastic = bool(np.all(np.abs(rowsum - 1.0) < 1e-9))
+    R = np.ascontiguousarray(prep.R, dtype=np.float64).ravel()
+    Q = np.full(A * S, prep.R.max() / (1.0 - g))
+    shift = 0.0
+    for it in range(max_iter):
+        Qa = Q.reshape(A, S)
+        best = Mstack @ Qa[0]
+        for b in range(1, A):
+            np.maximum(best, Mstack @ Qa[b], out=best)
+        new = R + g * np.bincount(row_key, weights=best, minlength=A * S)
+        change = new - Q
         Q = new
-        if delta < epsilon:
+        hi, lo = float(change.max()), float(change.min())
+        if stochastic:
+            shift = g / (1.0 - g) * min(hi, 0.0)
+            done = g / (1.0 - g) * (hi - lo) < epsilon
+        else:
+            done = max(abs(hi), abs(lo)) < epsilon
+        if done or (it % 4 == 3 and time.perf_counter() > deadline):
             break
-    return Q
+    return (Q + shift).reshape(A, S)
 
 
 class Sawtooth:
@@ -96,9 +116,9 @@ class Sawtooth:
         self._pt_ids = np.zeros(0, dtype=np.int64)  # indexed points, grouped by state
         self._recent = np.zeros((rebuild_every, self.S))  # indicator rows of unindexed points
         self._indptr_arr = np.zeros(1, dtype=np.int64)
-        # Dense 1/b_i(s) on the support, +inf elsewhere: the dense evaluation path.
+        # Dense support indicators of the points (small models): candidates by BLAS.
         self._dense_ok = self.S <= _DENSE_MAX_STATES
-        self._Winf = np.full((64, self.S), np.inf) if self._dense_ok else None
+        self._ind = np.zeros((64, self.S)) if self._dense_ok else None
 
     # ---------------------------------------------------------------- points
     @property
@@ -142,11 +162,11 @@ class Sawtooth:
         self._delta[self._n] = min(0.0, value - float(self.Vc[supp] @ belief[supp]))
         self._recent[self._n - self._indexed, supp] = 1.0
         if self._dense_ok:
-            if self._n >= self._Winf.shape[0]:
-                W = np.full((2 * self._Winf.shape[0], self.S), np.inf)
-                W[: self._n] = self._Winf[: self._n]
-                self._Winf = W
-            self._Winf[self._n, supp] = 1.0 / belief[supp]
+            if self._n >= self._ind.shape[0]:
+                W = np.zeros((2 * self._ind.shape[0], self.S))
+                W[: self._n] = self._ind[: self._n]
+                self._ind = W
+            self._ind[self._n, supp] = 1.0
         self._n += 1
         if self._n - self._indexed >= self._rebuild_every:
             self._rebuild()
@@ -195,11 +215,40 @@ class Sawtooth:
             return base
         Qd = np.zeros((m, self.S))
         Qd[rowid, cols] = vals
-        if self._dense_ok and m * n * self.S <= _DENSE_MAX_WORK:
-            return base + self._dense_correction(Qd)
         rows_l: list[np.ndarray] = []
         pts_l: list[np.ndarray] = []
-        ni = self._indexed
+        if self._dense_ok:
+            # points with no support state where the query is zero
+            outside = self._ind[:n] @ (Qd <= 0.0).T  # (n, m)
+            cc, rr = np.nonzero(outside == 0.0)
+            rows_l.append(rr)
+            pts_l.append(cc)
+        else:
+            self._index_candidates(cols, rowid, m, rows_l, pts_l)
+        rows = np.concatenate(rows_l) if rows_l else np.zeros(0, dtype=np.int64)
+        if rows.size == 0:
+            return base
+        pts = np.concatenate(pts_l)
+        if self._indptr_arr.shape[0] != n + 1:
+            self._indptr_arr = np.asarray(self._indptr, dtype=np.int64)
+        ip = self._indptr_arr
+        lens = self._lens[pts]
+        offs = np.zeros(lens.size, dtype=np.int64)
+        np.cumsum(lens[:-1], out=offs[1:])
+        total = int(lens.sum())
+        flat = np.arange(total) - np.repeat(offs - ip[pts], lens)
+        qv = Qd[np.repeat(rows, lens), self._indices[flat]]
+        phi = np.minimum.reduceat(qv / self._data[flat], offs)
+        corr = phi * self._delta[pts]
+        best = np.zeros(m)
+        np.minimum.at(best, rows, corr)
+        return base + best
+
+    def _index_candidates(
+        self, cols: np.ndarray, rowid: np.ndarray, m: int, rows_l: list[np.ndarray], pts_l: list[np.ndarray]
+    ) -> None:
+        """Append the (row, point) pairs whose point support lies inside the row's, by the index."""
+        n, ni = self._n, self._indexed
         if ni:
             pp = self._pt_ptr
             L = pp[cols + 1] - pp[cols]
@@ -221,37 +270,8 @@ class Sawtooth:
             cc, rr = np.nonzero(cntr == self._lens[ni:n][:, None])
             rows_l.append(rr)
             pts_l.append(cc + ni)
-        rows = np.concatenate(rows_l) if rows_l else np.zeros(0, dtype=np.int64)
-        if rows.size == 0:
-            return base
-        pts = np.concatenate(pts_l)
-        if self._indptr_arr.shape[0] != n + 1:
-            self._indptr_arr = np.asarray(self._indptr, dtype=np.int64)
-        ip = self._indptr_arr
-        lens = self._lens[pts]
-        offs = np.zeros(lens.size, dtype=np.int64)
-        np.cumsum(lens[:-1], out=offs[1:])
-        total = int(lens.sum())
-        flat = np.arange(total) - np.repeat(offs - ip[pts], lens)
-        qv = Qd[np.repeat(rows, lens), self._indices[flat]]
-        phi = np.minimum.reduceat(qv / self._data[flat], offs)
-        corr = phi * self._delta[pts]
-        best = np.zeros(m)
-        np.minimum.at(best, rows, corr)
-        return base + best
-
-    def _dense_correction(self, Qd: np.ndarray) -> np.ndarray:
-        """``min(0, min_i phi_i(q) delta_i)`` per row by broadcasting (NaN-ignoring minimum)."""
-        n = self._n
-        step = max(1, _CHUNK // (Qd.shape[0] * self.S))
-        best = np.zeros(Qd.shape[0])
-        with np.errstate(invalid="ignore"):
-            for i in range(0, n, step):
-                W = self._Winf[i : min(n, i + step)]
-                phi = np.fmin.reduce(Qd[:, None, :] * W[None, :, :], axis=2)  # (m, chunk)
-                np.minimum(best, (phi * self._delta[i : min(n, i + step)]).min(axis=1), out=best)
-        return best
 
     def value(self, belief: np.ndarray) -> float:
         """The bound at one belief ``(S,)``."""
-        return float(self.query(sp.csr_array(belief.reshape(1, -1)))[0])
+        supp = np.flatnonzero(belief)
+        return float(self.query_raw(np.array([0, supp.size]), supp, belief[supp])[0])

@@ -531,7 +531,7 @@ class ErlangMixture(Delay):
         for name, raw in (("weights", weights), ("k", k), ("means", means)):
             if isinstance(raw, str | bytes | Mapping) or not hasattr(raw, "__iter__"):
                 raise ModelError(f"erlang_mixture delay: {name} must be a list of numbers, got {raw!r}")
-            lists[name] = list(raw)  # type: ignore[call-overload]
+            lists[name] = list(raw)
         sizes = {name: len(v) for name, v in lists.items()}
         if len(set(sizes.values())) != 1 or sizes["weights"] == 0:
             raise ModelError(
@@ -684,7 +684,8 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     ``dist``: ``deterministic``: value; ``exponential``: mean; ``uniform``: low, high;
     ``erlang``: k, mean; ``gamma``: shape, scale; ``weibull``: shape, scale;
     ``lognormal``: mu, sigma *or* mean, cv; ``empirical``: samples (a list);
-    ``erlang_mixture``: weights, k, means (three lists of one length: a phase-type delay).
+    ``erlang_mixture``: weights, k, means (three lists of one length: a phase-type delay);
+    ``mixture``: weights, of (a list of delay specs; :mod:`planner.timing.delay_mixture`).
 
     Args:
         spec: the mapping.
@@ -702,9 +703,14 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     if "dist" not in spec:
         raise DelaySpecError("dist", f"delay spec has no 'dist' key (one of {', '.join(DELAY_KINDS)}): {dict(spec)!r}")
     dist = spec["dist"]
-    if not isinstance(dist, str) or dist.lower() not in DELAY_KINDS:
-        raise DelaySpecError("dist", f"delay spec: unknown dist {dist!r}; expected one of {', '.join(DELAY_KINDS)}")
+    if not isinstance(dist, str) or (dist.lower() not in DELAY_KINDS and dist.lower() != "mixture"):
+        known = ", ".join([*DELAY_KINDS, "mixture"])
+        raise DelaySpecError("dist", f"delay spec: unknown dist {dist!r}; expected one of {known}")
     dist = dist.lower()
+    if dist == "mixture":  # a weighted mixture of delays (planner.timing.delay_mixture)
+        from planner.timing.delay_mixture import mixture_from_spec
+
+        return mixture_from_spec(spec, delay_from_spec)
     cls, keys = DELAY_KINDS[dist]
     given = [k for k in spec if k != "dist"]
     if dist == "lognormal" and ("mean" in spec or "cv" in spec):
@@ -723,10 +729,10 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
             samples = values[0]
             if isinstance(samples, str | bytes | Mapping) or not hasattr(samples, "__iter__"):
                 raise ModelError(f"empirical delay: samples must be a list of numbers, got {samples!r}")
-            return Empirical(tuple(samples))  # type: ignore[arg-type]
+            return Empirical(tuple(samples))
         if dist == "erlang_mixture":
             return ErlangMixture(*values)
-        return cls(*values)  # type: ignore[call-arg]
+        return cls(*values)
     except DelaySpecError:
         raise
     except ModelError as exc:

@@ -86,7 +86,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from planner.pogsmdp.compile import event_chain
+from planner.pogsmdp.compile import Compiled, event_chain
 from planner.pogsmdp.expr import evaluate
 from planner.pogsmdp.model import POGSMDPModel
 from planner.pogsmdp.reach import Chain, initial_rows, prepare
@@ -248,7 +248,9 @@ _FIRE = Chain(alpha=np.ones(1), T=np.zeros((1, 1)), exit=np.ones(1), start=np.on
 _HOLD = Chain(alpha=np.ones(1), T=np.ones((1, 1)), exit=np.zeros(1), start=np.ones(1))
 
 
-def _person_reward(model: POGSMDPModel, person: str, g: JointGraph, npc_acts: np.ndarray, names: list[str]) -> list:
+def _person_reward(
+    model: POGSMDPModel, person: str, g: JointGraph, npc_acts: np.ndarray, names: list[str]
+) -> list[np.ndarray]:
     """Per variant, the person's expected reward ``(N,)`` at each joint state."""
     V = len(model.variables)
     x = g.rows[:, :V]
@@ -273,7 +275,7 @@ def _person_reward(model: POGSMDPModel, person: str, g: JointGraph, npc_acts: np
 def verify(
     model: POGSMDPModel,
     npc_policy: Any,
-    compiled: Any,
+    compiled: Compiled,
     *,
     person: str | None = None,
     agreement_threshold: float = AGREEMENT_THRESHOLD,
@@ -296,8 +298,8 @@ def verify(
     Args:
         model: the POGSMDP (its people's behaviour as agent-owned events).
         npc_policy: the NPC's policy over ``compiled``'s states (``actions(beliefs)``).
-        compiled: the NPC's compiled model (:class:`planner.pogsmdp.compile.Compiled` or a
-            :class:`planner.core.pomdp.POMDP` with compile ``meta``), where it tracks its belief.
+        compiled: the NPC's compiled model (:class:`planner.pogsmdp.compile.Compiled`), where
+            it tracks its belief.
         person: whose behaviour to replace (default: :func:`default_person`).
         agreement_threshold: least agreement for a verdict of acceptable.
         epsilon: the person must gain less than this by deviating.
@@ -348,7 +350,7 @@ def verify(
         raise VerificationError(f"unknown mode {mode!r} (one of {', '.join(MODES)})")
     if harm_reference not in HARM_REFERENCES:
         raise VerificationError(f"unknown harm reference {harm_reference!r} (one of {', '.join(HARM_REFERENCES)})")
-    pomdp = getattr(compiled, "pomdp", compiled)
+    pomdp = compiled.pomdp
     person = default_person(model) if person is None else person
     if person is None:
         return VerificationReport(
@@ -371,9 +373,9 @@ def verify(
         raise VerificationError(f"no event belongs to {person!r} (people with events: {', '.join(owners) or 'none'})")
     if len(mine) > MAX_PERSON_EVENTS:
         raise VerificationError(f"{person!r} owns {len(mine)} events; at most {MAX_PERSON_EVENTS} are supported")
-    dt = float(pomdp.meta.get("dt", model.step_seconds)) if pomdp.meta else model.step_seconds
+    dt = compiled.states.dt
     H = int(horizon if horizon is not None else (model.horizon or 100))
-    npc = NPCFilter(pomdp, npc_policy, model, belief_decimals, resolve_belief_key(belief_key, pomdp.n_states))
+    npc = NPCFilter(compiled, npc_policy, model, belief_decimals, resolve_belief_key(belief_key, pomdp.n_states))
     names = list(pomdp.actions)
 
     # the modelled world: every event with its own (exact) clock
@@ -424,8 +426,8 @@ def verify(
     # map each modelled node to its choice node
     index = {(gc.rows[i].tobytes(), int(gc.bids[i])): i for i in range(gc.n)}
     pm = np.full(gm.n, -1, dtype=np.int64)
-    for i in np.flatnonzero(live_m):
-        pm[i] = index[(proj[i].astype(np.int32).tobytes(), int(gm.bids[i]))]
+    for node in np.flatnonzero(live_m):
+        pm[node] = index[(proj[node].astype(np.int32).tobytes(), int(gm.bids[node]))]
 
     gamma = model.discount if discount is None else float(discount)
     sweeps = H if gamma >= 1.0 else 50 * H
@@ -479,18 +481,25 @@ def verify(
     deviations = _deviations(
         model, gm, live_idx, w, agree_here, regret, pr * ~ok, Qm, scale, choice_names, acts_m, names, top
     )
-    v_ref = harm = None
+    v_ref: float | None = None
+    harm: float | None = None
     if harm_threshold is not None:
         v_ref = reference_value(
             model, person, dt, harm_reference, world_max_phases=world_max_phases, horizon=H, discount=gamma
         )
         harm = v_ref - v_model
-    acceptable = bool(agreement >= agreement_threshold and gain < epsilon and (harm is None or harm < harm_threshold))
+    acceptable = bool(
+        agreement >= agreement_threshold
+        and gain < epsilon
+        and (harm is None or harm_threshold is None or harm < harm_threshold)
+    )
     audit = npc.audit()
     failed = [
         f"agreement {agreement:.4f} < {agreement_threshold:g}" if agreement < agreement_threshold else "",
         f"gain {gain:.3f} >= epsilon {epsilon:g}" if gain >= epsilon else "",
-        f"harm {harm:.3f} >= {harm_threshold:g}" if harm is not None and harm >= harm_threshold else "",
+        f"harm {harm:.3f} >= {harm_threshold:g}"
+        if harm is not None and harm_threshold is not None and harm >= harm_threshold
+        else "",
     ]
     notes = tuple(
         [f"not acceptable: {'; '.join(f for f in failed if f)}"] * (not acceptable)

@@ -129,4 +129,4 @@ def test_a_wrong_abstraction_leaves_the_support(logs_root: Path, tmp_path: Path)
     w = World(sc.world, 1)
     assert Abstractor(w).state()["door"] == "closed"  # the world's door is open at the start
     compiled = compile_model(sc.model)
-    assert not (compiled.pomdp.initial > 0)[compiled.pomdp.meta["state_values"][:, 0] == 1].any()
+    assert not (compiled.pomdp.initial > 0)[compiled.states.state_values[:, 0] == 1].any()
