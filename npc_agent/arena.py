@@ -31,13 +31,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from game_server.abstract_log import TrajectoryRecorder
 from game_server.controllers import ControllerContext
+from game_server.model_trajectory import modelled_return
 from game_server.world import World
 from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyController, prepare
 from npc_agent.factory import npc_controller
 from npc_agent.population import fill_seats
 from npc_agent.shield import choke_cells, social_events
 from npc_agent.tracking import score_track
+from scenarios.people_model import people_model_info
 
 if TYPE_CHECKING:
     from game_server.session_log import SessionLog
@@ -125,7 +128,7 @@ def _open_log(
     log = SessionLog.create(log_dir, scenario.name, f"arena-{kind.replace(':', '_')}-{index:05d}")
     log.header(
         scenario=scenario.name,
-        content_hash=scenario.content_hash,
+        content_hash=scenario.log_hash,
         seed=seed,
         instance=f"arena-{kind}-{index}",
         tick_hz=float(world.tick_hz),
@@ -135,6 +138,7 @@ def _open_log(
             "population": {"name": pop.name, "file": pop.file, "content_hash": pop.content_hash},
             "overrides": dict(scenario.overrides),
             "arena": True,
+            "people_model": people_model_info(scenario, players),
         },
         versions=dict(software_versions()),
         seats={
@@ -188,6 +192,7 @@ def play_arena_episode(
     controllers = {npc_id: npc, **fill_seats(spec, [npc_id], default=players)}
     rng = np.random.default_rng([seed, 2])
     log = _open_log(log_dir, scenario, kind, index, seed, players, world) if log_dir else None
+    recorder = TrajectoryRecorder(world) if spec.grounding.abstraction is not None else None
     goals_series: dict[str, list[dict[str, float]]] = {}
     model_series: dict[str, list[dict[str, float]]] = {}
     decisions = bumps = choke_ticks = 0
@@ -206,7 +211,11 @@ def play_arena_episode(
         bump, holding = social_events(world, npc_id, actions, chokes)
         bumps += bump
         choke_ticks += holding
+        if recorder is not None:
+            recorder.before(actions, d)
         events = world.step(actions)
+        if recorder is not None:
+            recorder.after()
         if log is not None:
             snap = world.snapshot()
             log.write(
@@ -269,6 +278,9 @@ def play_arena_episode(
             sid: c.person_type for sid, c in controllers.items() if getattr(c, "person_type", None) is not None
         },
     }
+    if recorder is not None:  # the scenario's own return along the episode (game_server.model_trajectory)
+        rec["modelled"] = modelled_return(recorder.trajectory("", {}, scenario), scenario.model)
+        rec["modelled_return"] = rec["modelled"]["total"]
     if log is not None:
         log.footer(outcome=outcome, metrics=metrics, ticks=int(world.tick), reason="arena", finished=True, record=rec)
     return rec

@@ -18,6 +18,8 @@ if TYPE_CHECKING:
     from game_server.controllers import SeatControllers
     from scenarios.loader import Scenario
 
+from comity.commands._scenario_args import add_people_model_argument
+
 __all__ = ["HELP", "add_arguments", "build_server", "parse_seats", "run", "seat_controllers", "server_limits"]
 
 HELP = "run the game server"
@@ -93,6 +95,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="hellos a second one address may send on average, 20 at once (0: no limit; default 2)",
     )
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="scenario parameter")
+    add_people_model_argument(parser)
     parser.add_argument(
         "--start-on-action",
         action="store_true",
@@ -207,11 +210,14 @@ def build_server(
     players: str = "scripted:polite",
     broadcaster: Any = None,
     limits: dict[str, Any] | None = None,
+    people_model: str | None = None,
 ) -> Any:
     """Load the scenario and build a :class:`~game_server.server.GameServer` (not started).
 
     ``players`` is the population of the scripted seats (:mod:`npc_agent.population_file`);
-    its name and content hash go into every session log's ``conditions``.
+    its name and content hash go into every session log's ``conditions``. ``people_model``
+    (a file) is applied to the scenario the NPC plans with; the world is the scenario's
+    own, and the log header records the people model.
 
     Args:
         broadcaster: a state fan-out factory instead of the server's own (the load
@@ -220,8 +226,8 @@ def build_server(
             ``allow_npc_takeover``, ``max_instances_per_address``, ``hello_rate`` ...).
 
     Raises:
-        ScenarioError: if the scenario or the population file cannot be loaded, or the
-            population does not fit the scenario.
+        ScenarioError: if the scenario, the population file or the people model cannot be
+            loaded, or the population or the people model does not fit the scenario.
         ValueError: for a scenario without a world, a bad ``seats``, ``npc`` or ``players``.
     """
     from game_server.instance import InstanceConfig, SeatKind
@@ -230,8 +236,13 @@ def build_server(
     from game_server.world import World
     from npc_agent.population_file import load_population, population_controller_name
     from scenarios.loader import load_scenario
+    from scenarios.people_model import people_model_info
 
     sc = load_scenario(scenario, overrides or {})
+    if people_model:
+        from scenarios.people_model import apply_people_model, load_people_model
+
+        sc = apply_people_model(sc, load_people_model(people_model))
     if sc.world is None:
         raise ValueError(f"scenario {sc.name!r} has no map/world section: it cannot be played")
     population = load_population(players)
@@ -241,9 +252,10 @@ def build_server(
     for agent in probe.agent_ids:
         if probe.roles[agent] == "npc" and agent not in seat_kinds:
             seat_kinds[agent] = "remote" if npc == "remote" else "npc"
+    humans = any(seat_kinds.get(a, "human") == "human" for a in probe.agent_ids if probe.roles[a] == "person")
     config = InstanceConfig(
         scenario=sc.name,
-        content_hash=sc.content_hash,
+        content_hash=sc.log_hash,
         tick_hz=float(tick_hz or sc.tick_hz),
         seats={k: SeatKind(v) for k, v in seat_kinds.items()},
         log_dir=log_dir,
@@ -257,6 +269,7 @@ def build_server(
             "questionnaire": questionnaire,
             "players": players,
             "population": {"name": population.name, "file": population.file, "content_hash": population.content_hash},
+            "people_model": people_model_info(sc, "people" if humans else players),
         },
         fsync_every=fsync_every,
         questionnaire_timeout_s=questionnaire_timeout_s,
@@ -387,6 +400,7 @@ def run(args: argparse.Namespace, *, broadcaster: Any = None) -> int:
             players=args.players,
             broadcaster=broadcaster,
             limits=server_limits(args),
+            people_model=args.people_model,
         )
     except (ScenarioError, PlannerError, ValueError) as exc:
         return _error(str(exc))
