@@ -48,14 +48,15 @@ from typing import Any
 
 import numpy as np
 
-from npc_agent.scripted import CONVENTIONS, ScriptedParams
 from scenarios.durations import DurationError, TimeBase, parse_duration
 from scenarios.errors import ScenarioError
 from scenarios.source import YamlDoc, parse_yaml
 
 __all__ = [
+    "CONVENTIONS",
     "PersonType",
     "Population",
+    "ScriptedParams",
     "SeatPopulation",
     "load_population",
     "parse_population",
@@ -63,6 +64,31 @@ __all__ = [
     "resolve_population",
     "shipped_populations",
 ]
+
+#: The conventions a scripted player can follow (:mod:`npc_agent.scripted` implements them).
+CONVENTIONS = ("lift_passenger", "lift_boarder", "bridge", "queue", "goal")
+
+
+@dataclass(frozen=True, slots=True)
+class ScriptedParams:
+    """How a scripted player behaves: a person type's parameters (:mod:`npc_agent.scripted` has what each does).
+
+    Attributes:
+        speed: moves every ``speed`` ticks.
+        hesitation: scale of the seat's hesitation delay.
+        rude: probability, drawn once an episode, of ignoring the convention.
+        noise: probability a tick of a random move.
+        patience: seconds the people inside must stand still before a boarder walks in.
+        door_patience: seconds a boarder lets someone waiting by the door get off first.
+    """
+
+    speed: int = 1
+    hesitation: float = 1.0
+    rude: float = 0.0
+    noise: float = 0.0
+    patience: float = 1.5
+    door_patience: float = 5.0
+
 
 #: Where the shipped populations live (``NAME.yaml``).
 SHIPPED_DIR = Path(__file__).resolve().parent / "populations"

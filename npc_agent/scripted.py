@@ -65,8 +65,8 @@ itself when it sees a new world.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -74,9 +74,7 @@ from game_server.controllers import ControllerContext
 from game_server.world.maps import UNREACHABLE, Action
 from game_server.world.objects import draw_seconds, ticks_for
 from game_server.world.world import World
-
-if TYPE_CHECKING:
-    from npc_agent.population_file import Population
+from npc_agent.population_file import CONVENTIONS, Population, ScriptedParams, load_population
 
 __all__ = [
     "CONVENTIONS",
@@ -90,26 +88,12 @@ __all__ = [
 _MOVES = (Action.NORTH, Action.SOUTH, Action.EAST, Action.WEST)
 
 
-@dataclass(frozen=True, slots=True)
-class ScriptedParams:
-    """How a scripted player behaves (see module docstring)."""
-
-    speed: int = 1
-    hesitation: float = 1.0
-    rude: float = 0.0
-    noise: float = 0.0
-    patience: float = 1.5
-    door_patience: float = 5.0
-
-
 class _Presets(Mapping[str, ScriptedParams]):
     """The shipped one-type populations' parameters by name, read from their files on first use."""
 
     _NAMES = ("polite", "rude", "hesitant", "slow", "noisy")
 
     def _table(self) -> dict[str, ScriptedParams]:
-        from npc_agent.population_file import load_population
-
         return {n: load_population(n).default.types[0].params for n in self._NAMES}
 
     def __getitem__(self, name: str) -> ScriptedParams:
@@ -127,7 +111,6 @@ class _Presets(Mapping[str, ScriptedParams]):
 #: The named presets, used as ``scripted:NAME`` (the shipped population files of those names).
 PRESETS: Mapping[str, ScriptedParams] = _Presets()
 
-CONVENTIONS = ("lift_passenger", "lift_boarder", "bridge", "queue", "goal")
 _SELF_TIMED = frozenset({"lift_passenger"})  # conventions that use the hesitation themselves
 
 
@@ -508,8 +491,6 @@ def make_controller(name: str, agent_id: str, **overrides: Any) -> ScriptedPlaye
         ValueError: if the population or a parameter is unknown.
         scenarios.errors.ScenarioError: if the population file is invalid.
     """
-    from npc_agent.population_file import load_population
-
     population = load_population(name)
     convention = overrides.pop("convention", None)
     try:

@@ -6,3 +6,5 @@ in :mod:`planner.timing.ph_em`, model choice).
 
 Imports only :mod:`planner.core`.
 """
+
+import planner.timing.delay_mixture  # noqa: E402,F401  (registers the ``mixture`` delay kind with delay_from_spec)

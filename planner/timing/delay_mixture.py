@@ -28,7 +28,15 @@ from typing import Any, ClassVar
 import numpy as np
 
 from planner.core.errors import ModelError
-from planner.timing.delays import Delay, DelaySpecError, LogNormal, _check_order, _check_probabilities, _fmt
+from planner.timing.delays import (
+    EXTRA_KINDS,
+    Delay,
+    DelaySpecError,
+    LogNormal,
+    _check_order,
+    _check_probabilities,
+    _fmt,
+)
 
 __all__ = [
     "UNMODELLED_CV",
@@ -182,6 +190,9 @@ def mixture_from_spec(spec: Mapping[str, object], build: object) -> Mixture:
         return Mixture(tuple(weights), tuple(parts))  # type: ignore[arg-type]
     except ModelError as exc:
         raise DelaySpecError("weights", str(exc)) from None
+
+
+EXTRA_KINDS["mixture"] = mixture_from_spec
 
 
 def unmodelled_delay(delay: Delay) -> Delay:

@@ -23,7 +23,7 @@ Every delay is a non-negative random variable with a positive mean.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -677,6 +677,11 @@ DELAY_KINDS: dict[str, tuple[type[Delay], tuple[str, ...]]] = {
 }
 
 
+#: Kinds whose components are delays themselves: ``dist`` -> ``builder(spec, delay_from_spec)``.
+#: :mod:`planner.timing.delay_mixture` registers ``mixture`` here when ``planner.timing`` is imported.
+EXTRA_KINDS: dict[str, Callable[[Mapping[str, object], Callable[[Mapping[str, object]], Delay]], Delay]] = {}
+
+
 def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     """Build a delay from a scenario mapping such as ``{"dist": "uniform", "low": 2, "high": 5}``.
 
@@ -703,14 +708,12 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     if "dist" not in spec:
         raise DelaySpecError("dist", f"delay spec has no 'dist' key (one of {', '.join(DELAY_KINDS)}): {dict(spec)!r}")
     dist = spec["dist"]
-    if not isinstance(dist, str) or (dist.lower() not in DELAY_KINDS and dist.lower() != "mixture"):
-        known = ", ".join([*DELAY_KINDS, "mixture"])
+    if not isinstance(dist, str) or (dist.lower() not in DELAY_KINDS and dist.lower() not in EXTRA_KINDS):
+        known = ", ".join([*DELAY_KINDS, *EXTRA_KINDS])
         raise DelaySpecError("dist", f"delay spec: unknown dist {dist!r}; expected one of {known}")
     dist = dist.lower()
-    if dist == "mixture":  # a weighted mixture of delays (planner.timing.delay_mixture)
-        from planner.timing.delay_mixture import mixture_from_spec
-
-        return mixture_from_spec(spec, delay_from_spec)
+    if dist in EXTRA_KINDS:  # a kind built from other delays (planner.timing.delay_mixture's mixture)
+        return EXTRA_KINDS[dist](spec, delay_from_spec)
     cls, keys = DELAY_KINDS[dist]
     given = [k for k in spec if k != "dist"]
     if dist == "lognormal" and ("mean" in spec or "cv" in spec):
