@@ -10,9 +10,8 @@ Split from :mod:`game_server.instance` (which re-exports every name here).
 
 from __future__ import annotations
 
-import dataclasses
 import enum
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final, Protocol
 
@@ -103,9 +102,10 @@ class InstanceConfig:
         questionnaire_timeout_s: how long answers are awaited before the footer.
         conditions: extra study conditions for the log header (NPC kind, ...).
         fsync_every: ``os.fsync`` the log every N lines (0: never).
-        broadcast: ``shared`` (encode the shared part once a tick, queue per client,
-            newest state replaces unsent) or ``naive`` (encode each client's whole state
-            and await each send in turn inside the tick; only for the load benchmark).
+        broadcaster: builds each instance's state fan-out,
+            ``factory(seats, observers, world)`` (``None``: the server's
+            :class:`~game_server.broadcast.SharedBroadcast`; the load benchmark plugs in
+            its naive one from ``bench/naive_broadcast.py``).
         study: a study's consent and instructions for the welcome (``game_server.study``).
         start_on_action: the episode starts only once every person seated has sent an
             action (a study's client sends ``stay`` when the participant agrees to the
@@ -123,7 +123,7 @@ class InstanceConfig:
     questionnaire_timeout_s: float = 300.0
     conditions: Mapping[str, Any] = field(default_factory=dict)
     fsync_every: int = 0
-    broadcast: str = "shared"
+    broadcaster: Callable[[Any, Any, Any], Any] | None = None
     study: Mapping[str, str] | None = None
     start_on_action: bool = False
 
@@ -178,27 +178,6 @@ def add_stats(a: TickStats, b: TickStats) -> TickStats:
         max_late_s=max(a.max_late_s, b.max_late_s),
         busy_s=a.busy_s + b.busy_s,
     )
-
-
-def _json_safe(value: Any) -> Any:
-    if hasattr(value, "to_dict") and not isinstance(value, type):
-        return _json_safe(value.to_dict())
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        out = {"kind": type(value).__name__}
-        for f in dataclasses.fields(value):
-            out[f.name] = _json_safe(getattr(value, f.name))
-        return out
-    if isinstance(value, Mapping):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple | set | frozenset):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, enum.Enum):
-        return value.value
-    if isinstance(value, str | int | float | bool) or value is None:
-        return value
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    return str(value)
 
 
 def _action_name(action: Any) -> str:

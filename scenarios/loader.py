@@ -16,7 +16,6 @@ The steps, each of which may raise a located :class:`~scenarios.errors.ScenarioE
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -31,6 +30,7 @@ from scenarios.model_section import parse_model
 from scenarios.schema_check import validate_doc
 from scenarios.source import YamlDoc, parse_yaml
 from scenarios.templating import expand_indices, index_values, substitute_parameters
+from scenarios.world_spec import WorldSpec, parse_world
 
 __all__ = [
     "DATA_DIR",
@@ -69,10 +69,14 @@ class Scenario:
         parameters: every parameter's final value (defaults with overrides applied).
         tick_hz: world ticks per second.
         model: the POGSMDP model.
-        world: the world spec (:class:`scenarios.world_spec.WorldSpec`) or ``None``.
+        world: the world spec, or ``None`` for a scenario without ``map:``/``world:``/``grounding:``.
         declared: the declared parameters (defaults, bounds, docs).
         overrides: the overrides that were applied, as given.
         doc: the scenario's description.
+        world_hash: with a people model applied, the scenario's own content hash (what
+            session logs record and replay checks); ``None`` otherwise.
+        people_model: with a people model applied (:mod:`scenarios.people_model`), its
+            ``{path, sha256, scenario, population}``; ``None`` otherwise.
     """
 
     name: str
@@ -81,10 +85,17 @@ class Scenario:
     parameters: Mapping[str, Any]
     tick_hz: float
     model: POGSMDPModel
-    world: Any = None
+    world: WorldSpec | None = None
     declared: tuple[Parameter, ...] = ()
     overrides: Mapping[str, str] = field(default_factory=dict)
     doc: str = ""
+    world_hash: str | None = None
+    people_model: Mapping[str, Any] | None = None
+
+    @property
+    def log_hash(self) -> str:
+        """The content hash session logs record: the scenario file's (a people model changes only the plan)."""
+        return self.world_hash or self.content_hash
 
 
 def list_scenarios() -> list[str]:
@@ -148,8 +159,8 @@ def _parameters(doc: YamlDoc, overrides: Mapping[str, str]) -> tuple[tuple[Param
             )
         par = known[key]
         try:
-            value = yaml.safe_load(str(text)) if str(text).strip() else text
-        except yaml.YAMLError:
+            value = yaml.safe_load(str(text)) if str(text).strip() and len(str(text)) <= 200 else text
+        except (yaml.YAMLError, ValueError, RecursionError):
             value = text
         if isinstance(par.default, int | float) and not isinstance(par.default, bool):
             if isinstance(value, bool) or not isinstance(value, int | float):
@@ -278,17 +289,11 @@ def _tick_hz(doc: YamlDoc) -> float:
     return float(value)
 
 
-def _world(doc: YamlDoc, model: POGSMDPModel, values: Mapping[str, Any]) -> Any:
+def _world(doc: YamlDoc, model: POGSMDPModel, values: Mapping[str, Any]) -> WorldSpec | None:
     data = doc.data
     if not any(k in data for k in ("map", "world", "grounding")):
         return None
-    try:
-        mod = importlib.import_module("scenarios.world_spec")
-    except ModuleNotFoundError as e:
-        if e.name == "scenarios.world_spec":
-            return None
-        raise
     # the world section sees the final parameter values, not the declarations
     world_doc = YamlDoc(file=doc.file, data={**data, "parameters": dict(values)}, marks=doc.marks)
     events = {e.name: e.delay for e in model.events}
-    return mod.parse_world(world_doc, events)
+    return parse_world(world_doc, events)

@@ -16,7 +16,7 @@ import json
 import math
 from typing import Any
 
-from comity.commands._scenario_args import command_error
+from comity.commands._scenario_args import add_people_model_argument, command_error
 
 __all__ = ["HELP", "add_arguments", "run"]
 
@@ -43,19 +43,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--players",
         default="scripted:polite",
         metavar="P",
-        help="scripted preset of the other seats: scripted[:polite|rude|hesitant|slow|noisy] (default scripted:polite)",
+        help="the population of the other seats: a shipped one (polite, rude, hesitant, slow, noisy, "
+        "brisk_hesitant; also as scripted:NAME) or a population.yaml (default scripted:polite)",
     )
     parser.add_argument("--episodes", type=int, default=100, metavar="N", help="episodes per controller (default 100)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="the run's seed (default 0)")
     parser.add_argument("--workers", type=int, default=1, metavar="W", help="worker processes (default 1)")
     parser.add_argument("--backend", default="local", choices=("local", "ray"), help="local process pool or ray")
     parser.add_argument("--log-dir", metavar="D", help="write a session log per episode here")
+    add_people_model_argument(parser)
     parser.add_argument("--set", action="append", default=[], metavar="K=V", help="override a scenario parameter")
     parser.add_argument(
         "--solver", default="perseus", metavar="NAME", help="solver of the policy NPCs (default perseus)"
     )
     parser.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="solver seconds (default 30)")
     parser.add_argument("--no-courtesy", action="store_true", help="policy NPCs do not step aside while waiting")
+    parser.add_argument(
+        "--no-shield",
+        action="store_true",
+        help="policy NPCs without the social safety layer (npc_agent.shield): to measure what it prevents",
+    )
+    parser.add_argument(
+        "--unmodelled",
+        type=float,
+        default=0.0,
+        metavar="W",
+        help="weight in [0, 1) of the heavy-tailed unmodelled-delay component mixed into every person "
+        "delay of the policy NPCs' models (default 0: the authored delays)",
+    )
     parser.add_argument("--json", action="store_true", help="print the summary and records as JSON")
     parser.add_argument("--plot", metavar="FILE.png", help="write a plot of the summary")
     parser.add_argument(
@@ -84,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     from npc_agent.arena_stats import format_table, summarize
     from npc_agent.controller import KINDS, PlanOptions
     from planner.core.errors import PlannerError
+    from scenarios.people_model import people_model_info
 
     try:
         overrides = parse_overrides(args.set)
@@ -95,13 +111,18 @@ def run(args: argparse.Namespace) -> int:
             return _error(f"--npc: unknown controller {k!r} (one of: {', '.join(KINDS)})")
     if not npcs:
         return _error("--npc: no controller given")
-    if not (args.players == "scripted" or args.players.startswith("scripted:")):
-        return _error(f"--players {args.players!r}: expected scripted[:PRESET]")
-    players = "scripted:polite" if args.players == "scripted" else args.players
-    from npc_agent.scripted import PRESETS
+    from npc_agent.population_file import load_population
+    from scenarios.errors import ScenarioError
 
-    if players.split(":", 1)[1] not in PRESETS:
-        return _error(f"--players: unknown preset {players!r} (one of: {', '.join('scripted:' + p for p in PRESETS)})")
+    players = "scripted:polite" if args.players == "scripted" else args.players
+    try:
+        population = load_population(players)
+    except ValueError as exc:
+        return _error(f"--players: {exc}")
+    except ScenarioError as exc:
+        return _error(f"--players: {exc}")
+    if not 0.0 <= args.unmodelled < 1.0:
+        return _error(f"--unmodelled {args.unmodelled}: expected a weight in [0, 1)")
     if args.episodes < 1 or args.workers < 1:
         return _error("--episodes and --workers must be at least 1")
     try:
@@ -110,6 +131,10 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
     if sc.world is None:
         return _error(f"scenario {sc.name!r} has no map/world section: the arena cannot play it")
+    try:
+        population.check(sc.world)
+    except ScenarioError as exc:
+        return _error(f"--players: {exc}")
     cfg = ArenaConfig(
         scenario=args.scenario,
         npcs=npcs,
@@ -120,7 +145,13 @@ def run(args: argparse.Namespace) -> int:
         backend=args.backend,
         log_dir=args.log_dir,
         overrides=overrides,
-        options=PlanOptions(solver=args.solver, time_limit=args.time_limit, courtesy=not args.no_courtesy),
+        options=PlanOptions(
+            solver=args.solver,
+            time_limit=args.time_limit,
+            courtesy=not args.no_courtesy,
+            shield=not args.no_shield,
+            unmodelled=args.unmodelled,
+        ),
         keep_series=bool(args.track_plot),
     )
     try:
@@ -131,9 +162,12 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         out = {
             "scenario": sc.name,
-            "content_hash": sc.content_hash,
+            "content_hash": sc.log_hash,
+            "plan_hash": sc.content_hash,
+            "people_model": people_model_info(sc, players),
             "overrides": overrides,
             "players": players,
+            "population": {"name": population.name, "file": population.file, "content_hash": population.content_hash},
             "episodes": args.episodes,
             "seed": args.seed,
             "summary": summary,
@@ -143,6 +177,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"{sc.name} ({', '.join(f'{k}={v}' for k, v in overrides.items()) or 'defaults'}) vs {players}, "
               f"{args.episodes} paired episodes, seed {args.seed}")  # fmt: skip
+        if sc.people_model is not None:
+            pm = sc.people_model
+            print(f"policy NPCs plan with people model {pm['path']} (sha256 {pm['sha256'][:12]})")
         print(format_table(summary))
     if args.plot:
         from npc_agent.arena_plot import plot_summary

@@ -40,10 +40,13 @@ from planner.io.entries import MAX_CELLS, EntryTable, ExpansionTooLarge, resolve
 from planner.io.lexer import KEYWORDS, NUMBER_START, SECTION_WORDS, locate, read_text, tokenize
 from planner.io.pomdp_writer import NAME_COMMENT
 
-__all__ = ["MAX_ITEMS", "parse_pomdp", "read_pomdp"]
+__all__ = ["MAX_ITEMS", "MAX_ROWS", "parse_pomdp", "read_pomdp"]
 
 #: Most states, actions or observations a file may declare.
 MAX_ITEMS = 10_000_000
+#: Most (action, state) rows of T or O a file may imply, so a small hostile header
+#: ("states: 100000  actions: 1000") is refused at once instead of checked row by row.
+MAX_ROWS = 20_000_000
 #: Probabilities may exceed 1 by this much (rounding in files).
 _PROB_SLACK = ROW_SUM_TOLERANCE
 _HEADER = ("discount", "values", "states", "actions", "observations")
@@ -315,11 +318,15 @@ class _Parser:
                 self.index[kind] = {}
             else:
                 self.names[kind] = tuple(v)  # type: ignore[arg-type]
-                self.index[kind] = {n: k for k, n in enumerate(v)}  # type: ignore[arg-type]
+                self.index[kind] = {n: k for k, n in enumerate(self.names[kind])}
             self.sizes[kind] = len(self.names[kind])
         S, A, Z = self.sizes["state"], self.sizes["action"], self.sizes["observation"]
-        if A * S * S * Z >= 2**62:
-            raise self.err(f"model too large for this reader ({S} states, {A} actions, {Z} observations)", at=0)
+        if A * S * S * Z >= 2**62 or A * S > MAX_ROWS or A * S * Z > 2**40:
+            raise self.err(
+                f"model too large for this reader ({S} states, {A} actions, {Z} observations; "
+                f"at most {MAX_ROWS} action-state rows)",
+                at=0,
+            )
         self.start_tok = self.i
         self.initial = np.full(S, 1.0 / S)
         if tk[self.i] == "start":
@@ -584,7 +591,7 @@ class _Parser:
         except ModelError as e:
             raise ModelError(f"{self.file}: {e}") from None
 
-    def _rewards(self, T: list[sp.csr_array], O: list[sp.csr_array]) -> tuple[np.ndarray, list | None]:
+    def _rewards(self, T: list[sp.csr_array], O: list[sp.csr_array]) -> tuple[np.ndarray, list[np.ndarray] | None]:
         A, S, Z = self.sizes["action"], self.sizes["state"], self.sizes["observation"]
         r_idx = self.R.single_index()[2:]
         if np.all(r_idx == -1) and all(np.all(c[2:] == -1) for c, _, _ in self.R.blocks):
@@ -628,7 +635,7 @@ class _Parser:
             avg = np.where(wsum > 0, mean / np.where(wsum > 0, wsum, 1.0), 0.0)
         dev = np.abs(r - avg[row])
         if not np.any(dev > 1e-9 * np.maximum(1.0, np.abs(r))):
-            R = np.zeros(A * S)
+            R: np.ndarray = np.zeros(A * S)
             R[row] = r
             return R.reshape(A, S), None
         R = mean.reshape(A, S)
