@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/load_models.py [--repeat 3] [--json out/load_models.json]
 
-For each file in shared/models and shared/benchmarks, and for RockSample(7, 8)
+For each file in models/seed and models/benchmarks, and for RockSample(7, 8)
 (12545 states, 13 actions, 2 observations; generated and written to
 out/rocksample_7_8.pomdp when that file is missing), prints the model's size, the
 file's size, the best of ``--repeat`` load times, the write time and whether the
@@ -25,12 +25,12 @@ from planner.pomdp_file import read_pomdp, write_pomdp
 __all__ = ["main"]
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
+MODELS = ROOT / "models"
 ROCKSAMPLE = ROOT / "out" / "rocksample_7_8.pomdp"
 
 
 def _files() -> list[Path]:
-    files = sorted((SHARED / "models").glob("*.pomdp")) + sorted((SHARED / "benchmarks").glob("*.pomdp"))
+    files = sorted((MODELS / "seed").glob("*.pomdp")) + sorted((MODELS / "benchmarks").glob("*.pomdp"))
     if not ROCKSAMPLE.exists():
         print(f"writing {ROCKSAMPLE.relative_to(ROOT)} ...", file=sys.stderr)
         ROCKSAMPLE.parent.mkdir(parents=True, exist_ok=True)

@@ -42,7 +42,7 @@ from planner.simulate import EvaluationResult, absorbing_states, evaluate, exact
 
 __all__ = ["condition_on_intention", "fully_observable", "main"]
 
-MODELS = Path("/work/shared/models")
+MODELS = Path(__file__).resolve().parents[1] / "models" / "seed"
 NOISES = (10, 20, 30, 40)
 #: Tried in order for "the best solver here".
 BEST_SOLVERS = ("sarsop", "perseus", "pbvi", "fib")

@@ -22,6 +22,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,7 +33,7 @@ from planner.simulate import evaluate
 
 __all__ = ["random_sparse_model", "main"]
 
-TAG = "/work/shared/benchmarks/TagAvoid.pomdp"
+TAG = str(Path(__file__).resolve().parents[1] / "models" / "benchmarks" / "TagAvoid.pomdp")
 #: Timings are the best of this many repeats.
 REPEATS = 5
 

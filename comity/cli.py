@@ -39,27 +39,56 @@ SUBCOMMANDS: tuple[str, ...] = (
 )
 
 
-def _load(name: str) -> ModuleType | None:
+class SubcommandImportError(RuntimeError):
+    """A subcommand's module is listed in :data:`SUBCOMMANDS` but failed to import."""
+
+
+def _load(name: str) -> ModuleType:
+    """Import ``comity.commands.NAME``.
+
+    Raises:
+        SubcommandImportError: naming the subcommand and the import that failed (a
+            listed subcommand is never skipped silently).
+    """
     try:
         return importlib.import_module(f"comity.commands.{name}")
-    except ModuleNotFoundError as e:
-        if e.name == f"comity.commands.{name}":
-            return None  # not built yet
-        raise
+    except ImportError as e:
+        raise SubcommandImportError(
+            f"the {name!r} subcommand cannot be loaded ({type(e).__name__}: {e}); "
+            "reinstall comity (pip install -e .) or install what it names"
+        ) from e
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand that exists in this install."""
+def _chosen(argv: list[str]) -> str | None:
+    """The subcommand ``argv`` names (its first word that is not an option), if it is one of ours."""
+    for word in argv:
+        if word == "--":
+            return None
+        if not word.startswith("-"):
+            return word if word in SUBCOMMANDS else None
+        if word in ("-h", "--help", "--version"):
+            return None
+    return None
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``comity``.
+
+    Args:
+        only: build just this subcommand (its module is the only one imported);
+            ``None`` builds every one (for ``comity --help`` and unknown commands).
+
+    Raises:
+        SubcommandImportError: if a subcommand's module fails to import.
+    """
     parser = argparse.ArgumentParser(
         prog="comity",
         description="Comity: plan, verify and run socially acceptable NPCs (POGSMDP -> POMDP).",
     )
     parser.add_argument("--version", action="version", version=f"comity {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in SUBCOMMANDS:
+    for name in SUBCOMMANDS if only is None else (only,):
         mod = _load(name)
-        if mod is None:
-            continue
         p = sub.add_parser(name, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP))
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
@@ -67,8 +96,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``comity``. Returns the exit code (0 ok, 1 failure, 2 bad usage or input)."""
-    parser = build_parser()
+    """Run ``comity``. Returns the exit code (0 ok, 1 failure, 2 bad usage or input).
+
+    ``comity --version`` imports no subcommand, ``comity NAME ...`` only NAME's module.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["--version"]:
+        print(f"comity {__version__}")
+        return 0
+    try:
+        parser = build_parser(_chosen(argv))
+    except SubcommandImportError as exc:
+        print(f"comity: error: {exc}", file=sys.stderr)
+        return 1
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()

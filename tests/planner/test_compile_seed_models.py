@@ -12,9 +12,8 @@ from planner.compile import compile_model
 from planner.pomdp_file import read_pomdp
 from scenarios.loader import load_scenario
 
-# shared/ lies beside the repository (as CI lays it out)
-MODELS = Path(__file__).resolve().parents[3] / "shared" / "models"
-needs_models = pytest.mark.skipif(not MODELS.is_dir(), reason="the seed's models are not on this machine")
+# the seed's models, shipped in the repository (models/README.md)
+MODELS = Path(__file__).resolve().parents[2] / "models" / "seed"
 
 
 def _dense(p):
@@ -37,7 +36,6 @@ def _same(a, b) -> bool:
     return all(np.allclose(x, y, atol=1e-12) for x, y in zip(a, b, strict=True))
 
 
-@needs_models
 def test_memoryless_teleporting_tiger_is_the_seeds_two_state_model():
     c = compile_model(load_scenario("teleporting_tiger").model, time_model="memoryless")
     seed = read_pomdp(MODELS / "teleporting-tiger-2.pomdp")
@@ -49,7 +47,6 @@ def test_memoryless_teleporting_tiger_is_the_seeds_two_state_model():
     assert p.discount == seed.discount
 
 
-@needs_models
 def test_phase_teleporting_tiger_is_the_seeds_six_state_model():
     c = compile_model(load_scenario("teleporting_tiger").model, time_model="phase")
     seed = read_pomdp(MODELS / "teleporting-tiger-6.pomdp")

@@ -12,16 +12,14 @@ from planner.pomdp_file import read_pomdp
 from planner.simulate import evaluate
 from planner.solvers import get_solver
 
-SHARED = Path(__file__).resolve().parents[3] / "shared"
-ELEVATOR = SHARED / "models" / "elevator-noise40.pomdp"
-#: The optimal value of elevator-noise40 at its initial belief (shared/models/README.md).
+SHARED = Path(__file__).resolve().parents[2] / "models"
+ELEVATOR = SHARED / "seed" / "elevator-noise40.pomdp"
+#: The optimal value of elevator-noise40 at its initial belief (models/README.md).
 ELEVATOR_VALUE = 17.11
 
 
 @pytest.fixture(scope="module")
 def elevator() -> POMDP:
-    if not ELEVATOR.exists():
-        pytest.skip(f"{ELEVATOR} is not here")
     return read_pomdp(ELEVATOR)
 
 

@@ -11,22 +11,22 @@ from planner.errors import ModelError, ParseError
 from planner.pomdp import POMDP
 from planner.pomdp_file import format_pomdp, parse_pomdp, read_pomdp, write_pomdp
 
-#: shared/ lies beside the work tree (here and in CI's fresh clone).
-SHARED = Path(__file__).resolve().parents[3] / "shared"
+#: The models shipped in the repository (models/README.md says where they come from).
+SHARED = Path(__file__).resolve().parents[2] / "models"
 FIXTURES = Path(__file__).parent / "fixtures"
 
-#: (file, states, actions, observations) as the READMEs of shared/models and shared/benchmarks give them.
+#: (file, states, actions, observations) as models/README.md gives them.
 SHARED_FILES = [
     ("benchmarks/Tiger.pomdp", 2, 3, 2),
     ("benchmarks/Hallway.pomdp", 60, 5, 21),
     ("benchmarks/Hallway2.pomdp", 92, 5, 17),
     ("benchmarks/TagAvoid.pomdp", 870, 5, 30),
-    ("models/teleporting-tiger-2.pomdp", 2, 3, 2),
-    ("models/teleporting-tiger-6.pomdp", 6, 3, 2),
-    ("models/elevator-noise10.pomdp", 13, 2, 4),
-    ("models/elevator-noise20.pomdp", 13, 2, 4),
-    ("models/elevator-noise30.pomdp", 13, 2, 4),
-    ("models/elevator-noise40.pomdp", 13, 2, 4),
+    ("seed/teleporting-tiger-2.pomdp", 2, 3, 2),
+    ("seed/teleporting-tiger-6.pomdp", 6, 3, 2),
+    ("seed/elevator-noise10.pomdp", 13, 2, 4),
+    ("seed/elevator-noise20.pomdp", 13, 2, 4),
+    ("seed/elevator-noise30.pomdp", 13, 2, 4),
+    ("seed/elevator-noise40.pomdp", 13, 2, 4),
 ]
 
 HEAD = "discount: 0.95\nvalues: reward\nstates: a b\nactions: x y\nobservations: o p\n"
@@ -35,8 +35,6 @@ DYN = "T: * identity\nO: * uniform\n"
 
 def shared(rel: str) -> Path:
     path = SHARED / rel
-    if not path.exists():
-        pytest.skip(f"{path} is not here")
     return path
 
 
@@ -69,7 +67,7 @@ def test_tiger_rewards_and_dynamics_are_the_classic_ones():
 
 
 def test_elevator_reward_on_door_closing_is_expected_over_next_states():
-    m = read_pomdp(shared("models/elevator-noise10.pomdp"))
+    m = read_pomdp(shared("seed/elevator-noise10.pomdp"))
     s = m.state_index("DoRoPiPGs")
     # R: * : DoRoPiPGs : DcRoPiPGs : * -20, reached with probability 0.12 under wait.
     assert m.R[m.action_index("wait"), s] == pytest.approx(-20 * 0.12)

@@ -19,23 +19,21 @@ from planner.generators import rocksample
 from planner.pomdp import POMDP
 from planner.pomdp_file import format_pomdp, read_pomdp, write_pomdp
 
-SHARED = Path(__file__).resolve().parents[3] / "shared"
+SHARED = Path(__file__).resolve().parents[2] / "models"
 SMALL_SHARED = [
     "benchmarks/Tiger.pomdp",
     "benchmarks/Hallway.pomdp",
     "benchmarks/Hallway2.pomdp",
-    "models/teleporting-tiger-2.pomdp",
-    "models/teleporting-tiger-6.pomdp",
-    "models/elevator-noise10.pomdp",
-    "models/elevator-noise40.pomdp",
+    "seed/teleporting-tiger-2.pomdp",
+    "seed/teleporting-tiger-6.pomdp",
+    "seed/elevator-noise10.pomdp",
+    "seed/elevator-noise40.pomdp",
 ]
 ALL_SHARED = [*SMALL_SHARED, "benchmarks/TagAvoid.pomdp"]
 
 
 def shared_model(rel: str):
     path = SHARED / rel
-    if not path.exists():
-        pytest.skip(f"{path} is not here")
     return read_pomdp(path)
 
 

@@ -20,7 +20,7 @@ from planner.pomdp import POMDP
 from planner.pomdp_file import format_pomdp, parse_pomdp, read_pomdp
 
 HERE = Path(__file__).parent
-SHARED = Path(__file__).resolve().parents[3] / "shared"
+SHARED = Path(__file__).resolve().parents[2] / "models"
 
 _TIGER = """discount: 0.95
 values: reward
@@ -52,9 +52,8 @@ def _seed_texts() -> list[str]:
     texts = [_TIGER]
     for p in sorted(HERE.glob("fixtures/*.pomdp")):
         texts.append(p.read_text())
-    for rel in ("models/teleporting-tiger-6.pomdp", "models/elevator-noise10.pomdp"):
-        if (SHARED / rel).exists():
-            texts.append((SHARED / rel).read_text())
+    for rel in ("seed/teleporting-tiger-6.pomdp", "seed/elevator-noise10.pomdp"):
+        texts.append((SHARED / rel).read_text())
     return texts
 
 

@@ -13,25 +13,25 @@ from planner.pomdp_file import read_pomdp
 from planner.solvers import SOLVERS, get_solver
 from planner.solvers.mdp import value_iteration
 
-#: shared/ lies beside the work tree (here and in CI's fresh clone).
-SHARED = Path(__file__).resolve().parents[3] / "shared"
+#: The models shipped in the repository (models/README.md says where they come from).
+SHARED = Path(__file__).resolve().parents[2] / "models"
 
 #: Small shared models with their optimal values at the initial belief (discount 0.95),
-#: from the READMEs of shared/benchmarks and shared/models.
+#: from models/README.md.
 REFERENCE = {
     "benchmarks/Tiger.pomdp": 19.37,
-    "models/teleporting-tiger-2.pomdp": 0.376,
-    "models/elevator-noise10.pomdp": 22.778,
-    "models/elevator-noise40.pomdp": 17.11,
+    "seed/teleporting-tiger-2.pomdp": 0.376,
+    "seed/elevator-noise10.pomdp": 22.778,
+    "seed/elevator-noise40.pomdp": 17.11,
 }
 SMALL = [
     "benchmarks/Tiger.pomdp",
-    "models/teleporting-tiger-2.pomdp",
-    "models/teleporting-tiger-6.pomdp",
-    "models/elevator-noise10.pomdp",
-    "models/elevator-noise20.pomdp",
-    "models/elevator-noise30.pomdp",
-    "models/elevator-noise40.pomdp",
+    "seed/teleporting-tiger-2.pomdp",
+    "seed/teleporting-tiger-6.pomdp",
+    "seed/elevator-noise10.pomdp",
+    "seed/elevator-noise20.pomdp",
+    "seed/elevator-noise30.pomdp",
+    "seed/elevator-noise40.pomdp",
 ]
 
 #: Time limit for runs expected to converge long before it (they stop when they do);
@@ -43,8 +43,6 @@ _cache: dict[str, POMDP] = {}
 
 def model(rel: str) -> POMDP:
     path = SHARED / rel
-    if not path.exists():
-        pytest.skip(f"{path} is not here")
     if rel not in _cache:
         _cache[rel] = read_pomdp(path)
     return _cache[rel]
@@ -96,21 +94,21 @@ def test_sarsop_brackets_tiger_value_within_precision():
 
 
 def test_sarsop_reaches_teleporting_tiger_2_value():
-    r = get_solver("sarsop").solve(model("models/teleporting-tiger-2.pomdp"), time_limit=LONG, precision=2e-3)
+    r = get_solver("sarsop").solve(model("seed/teleporting-tiger-2.pomdp"), time_limit=LONG, precision=2e-3)
     assert r.converged
     assert r.value_lower == pytest.approx(0.376, abs=2e-3)
     assert r.value_lower <= 0.3763 <= r.value_upper
 
 
 def test_sarsop_converges_on_elevator_noise10():
-    r = get_solver("sarsop").solve(model("models/elevator-noise10.pomdp"), time_limit=LONG, precision=1e-3)
+    r = get_solver("sarsop").solve(model("seed/elevator-noise10.pomdp"), time_limit=LONG, precision=1e-3)
     assert r.converged
     assert r.value_lower == pytest.approx(22.778, abs=1e-3)
     assert r.value_upper == pytest.approx(22.778, abs=2e-3)
 
 
 def test_perseus_reaches_elevator_noise40_value():
-    r = get_solver("perseus").solve(model("models/elevator-noise40.pomdp"), time_limit=LONG, precision=1e-3)
+    r = get_solver("perseus").solve(model("seed/elevator-noise40.pomdp"), time_limit=LONG, precision=1e-3)
     assert r.value_lower == pytest.approx(17.11, abs=0.01)
 
 
@@ -129,7 +127,7 @@ def test_mdp_and_fib_upper_bounds_lie_above_the_optimum_and_fib_is_tighter(rel):
 def test_sarsop_bounds_bracket_the_optimum_at_any_time(rel):
     r = get_solver("sarsop").solve(model(rel), time_limit=0.5)
     ref = REFERENCE[rel]
-    tol = 1e-3 if rel != "models/elevator-noise40.pomdp" else 1e-2  # the README rounds it to 17.11
+    tol = 1e-3 if rel != "seed/elevator-noise40.pomdp" else 1e-2  # the README rounds it to 17.11
     assert r.value_lower <= ref + tol
     assert r.value_upper >= ref - tol
     lows = [h[1] for h in r.history]
@@ -152,7 +150,7 @@ def test_every_solver_runs_on_every_small_shared_model(name, rel):
 
 
 def test_point_based_solvers_are_deterministic_for_a_seed():
-    m = model("models/teleporting-tiger-6.pomdp")
+    m = model("seed/teleporting-tiger-6.pomdp")
     for name in ("pbvi", "perseus", "sarsop"):
         # sarsop shares its time between trial kinds and Perseus stages by the clock;
         # without stages and with one kind of trial its schedule is deterministic.
@@ -221,7 +219,7 @@ def test_vi_solves_an_undiscounted_model_with_mdp_value_as_upper_bound():
 
 
 def test_exact_solver_refuses_large_models():
-    m = model("models/elevator-noise10.pomdp")
+    m = model("seed/elevator-noise10.pomdp")
     big = POMDP.create(
         [f"s{i}" for i in range(50)], ("a",), ("o",), [np.eye(50)], [np.ones((50, 1))], np.zeros((1, 50)), 0.9
     )
@@ -231,8 +229,8 @@ def test_exact_solver_refuses_large_models():
 
 
 def test_value_iteration_gives_the_elevators_fully_observable_optima():
-    m = model("models/elevator-noise10.pomdp")
+    m = model("seed/elevator-noise10.pomdp")
     V, _ = value_iteration(m, discount=1.0, epsilon=1e-10)
-    # door open, robot out, passenger in: intends to exit / to stay (shared/models/README.md)
+    # door open, robot out, passenger in: intends to exit / to stay (models/README.md)
     assert V[m.state_index("DoRoPiPGx")] == pytest.approx(61.875, abs=1e-6)
     assert V[m.state_index("DoRoPiPGs")] == pytest.approx(85.0, abs=1e-6)

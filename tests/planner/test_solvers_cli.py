@@ -12,14 +12,12 @@ import pytest
 from comity.cli import main
 from planner.policy_file import read_alpha
 
-SHARED = Path(__file__).resolve().parents[3] / "shared"
+SHARED = Path(__file__).resolve().parents[2] / "models"
 TIGER = SHARED / "benchmarks" / "Tiger.pomdp"
 
 
 @pytest.fixture
 def tiger_file() -> Path:
-    if not TIGER.exists():
-        pytest.skip(f"{TIGER} is not here")
     return TIGER
 
 
