@@ -80,7 +80,7 @@ def matched(episodes: int) -> None:
                 play_arena_episode(world_sc, plans, kind, "scripted:hesitant", i, episode_seed(2, i))
                 for i in range(episodes)
             ]
-            reward = np.mean([r["reward"] for r in recs])
+            reward = np.mean([r["team_reward"] for r in recs])
             joint = 100 * np.mean([r["joint_success"] for r in recs])
             blocking = np.mean([r["ticks_blocking"] for r in recs])
             states = plan.report["states"]

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ from game_server.replay import trajectory_hash
 from game_server.world import World
 from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, prepare
 from npc_agent.population import fill_seats
+from npc_agent.progress import ProgressLine
 from npc_agent.registry import register_plans
 from npc_agent.tracking import score_track
 
@@ -151,7 +151,7 @@ def play_arena_episode(
         keep_series: include the per-tick posterior series in the record.
 
     Returns:
-        ``{kind, index, seed, npc_success, people_success, joint_success, reward,
+        ``{kind, index, seed, npc_success, people_success, joint_success, team_reward,
         episode_s, npc_goal_s, ticks_blocking, ticks_blocked, deadlock, reason,
         intentions, profile, decisions, tracking}``.
     """
@@ -222,7 +222,7 @@ def play_arena_episode(
         "npc_success": bool(me["goal_reached"]),
         "people_success": bool(all(a["goal_reached"] for a in people)),
         "joint_success": bool(me["goal_reached"] and all(a["goal_reached"] for a in people)),
-        "reward": float(sum(a["reward"] for a in agents.values())),
+        "team_reward": float(sum(a["reward"] for a in agents.values())),
         "episode_s": world.tick / hz,
         "npc_goal_s": me["tick_reached"] / hz if me["goal_reached"] and me["tick_reached"] is not None else None,
         "ticks_blocking": int(metrics["agents"][npc_id]["ticks_blocking"]),
@@ -321,13 +321,13 @@ def run_arena(
     tasks = [(k, i, episode_seed(config.seed, i)) for k in config.npcs for i in range(config.episodes)]
     total = len(tasks)
     count = [0]
+    line = ProgressLine(f"arena {sc.name}", enabled=progress, width=80)
 
     def tick() -> None:
         count[0] += 1
         n = count[0]
-        if progress and (n == total or n % max(1, total // 50) == 0):
-            bar = "#" * (30 * n // total)
-            print(f"\rarena {sc.name}: [{bar:<30}] {n}/{total} episodes", end="", file=sys.stderr, flush=True)
+        if n == total or n % max(1, total // 50) == 0:
+            line(f"[{'#' * (30 * n // total):<30}] {n}/{total} episodes", force=n == total)
 
     state = (sc, dict(plans), config.players, config.log_dir, config.keep_series)
     out: list[dict[str, Any]] = []
@@ -346,8 +346,7 @@ def run_arena(
             for f in as_completed(futs):
                 out.append(f.result())
                 tick()
-    if progress:
-        print(file=sys.stderr)
+    line.end()
     order = {k: j for j, k in enumerate(config.npcs)}
     out.sort(key=lambda r: (order[r["kind"]], r["index"]))
     return out

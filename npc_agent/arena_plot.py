@@ -14,21 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from game_server.analysis.plots import error_bar_lengths, pyplot
+
 __all__ = ["plot_summary", "plot_tracking", "tracking_curves"]
-
-
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _err(rows: list[list[float]]) -> np.ndarray:
-    """Error-bar lengths: never negative (rounding, Wilson bounds at 0 or 1), 0 where unknown."""
-    return np.clip(np.nan_to_num(np.asarray(rows, dtype=np.float64)), 0.0, None)
 
 
 def plot_summary(summary: Mapping[str, Any], path: str, title: str = "") -> None:
@@ -37,7 +25,7 @@ def plot_summary(summary: Mapping[str, Any], path: str, title: str = "") -> None
     Raises:
         OSError: if the file cannot be written.
     """
-    plt = _plt()
+    plt = pyplot()
     ctl = summary["controllers"]
     kinds = list(ctl)
     profiles = sorted({p for row in ctl.values() for p in row["by_profile"]})
@@ -47,9 +35,9 @@ def plot_summary(summary: Mapping[str, Any], path: str, title: str = "") -> None
     for j, k in enumerate(kinds):
         row = ctl[k]
         stats = [row["by_profile"].get(p, {"mean": np.nan, "lo": np.nan, "hi": np.nan}) for p in profiles]
-        stats.append(row["reward"])
+        stats.append(row["team_reward"])
         m = np.array([s["mean"] for s in stats])
-        err = _err([[s["mean"] - s["lo"] for s in stats], [s["hi"] - s["mean"] for s in stats]])
+        err = error_bar_lengths([[s["mean"] - s["lo"] for s in stats], [s["hi"] - s["mean"] for s in stats]])
         ax1.bar(np.arange(len(groups)) + j * w, m, w, yerr=err, label=k, capsize=2)
     ax1.set_xticks(np.arange(len(groups)) + w * (len(kinds) - 1) / 2, groups, rotation=20)
     ax1.set_ylabel("average global reward")
@@ -65,7 +53,7 @@ def plot_summary(summary: Mapping[str, Any], path: str, title: str = "") -> None
     for j, k in enumerate(kinds):
         row = ctl[k]
         m = np.array([row[f]["mean"] * 100 for f, _ in metrics])
-        err = _err(
+        err = error_bar_lengths(
             [[(row[f]["mean"] - row[f]["lo"]) * 100 for f, _ in metrics],
              [(row[f]["hi"] - row[f]["mean"]) * 100 for f, _ in metrics]]
         )  # fmt: skip
@@ -124,7 +112,7 @@ def plot_tracking(runs: Mapping[str, Sequence[Mapping[str, Any]]], path: str, ti
         tick_hz: scenario name -> world ticks a second (the model's decisions are
             placed at their decision times using each record's ``decisions`` count).
     """
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 3.6), squeeze=False)
     for ax, (name, recs) in zip(axes[0], runs.items(), strict=True):
         hz = float(tick_hz[name])

@@ -7,7 +7,8 @@ controller), so controllers are compared pair by pair:
 
 * success: McNemar's exact test — a two-sided binomial test on the discordant pairs
   (one controller succeeded where the other failed), ``p = 1`` when there are none;
-* reward: Wilcoxon's signed-rank test on the paired differences (``p = 1`` when every
+* team reward (``team_reward``: every agent's return summed, the name ``comity analyze``
+  gives it too): Wilcoxon's signed-rank test on the paired differences (``p = 1`` when every
   difference is zero).
 
 :func:`summarize` also splits the reward by the people's true intentions (the seed's
@@ -31,7 +32,7 @@ METRICS = (
     "npc_success",
     "people_success",
     "joint_success",
-    "reward",
+    "team_reward",
     "episode_s",
     "npc_goal_s",
     "ticks_blocking",
@@ -46,7 +47,7 @@ ANALYSIS_MEASURES = {
     "people_success": "person_success",
     "joint_success": "joint_success",
     "deadlock": "deadlock",
-    "reward": "team_reward",
+    "team_reward": "team_reward",
     "episode_s": "seconds",
     "npc_goal_s": "time_to_goal_s",
     "ticks_blocking": "npc_ticks_blocking",
@@ -97,7 +98,7 @@ def _by_kind(records: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]
 
 
 def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """McNemar (exact) on joint and NPC success and Wilcoxon on reward, for every pair of controllers.
+    """McNemar (exact) on joint and NPC success and Wilcoxon on team_reward, for every pair of controllers.
 
     Returns:
         One dict a pair: ``{a, b, n, reward_diff, wilcoxon_p, joint: {a_only, b_only, p},
@@ -109,8 +110,8 @@ def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         ra = {r["index"]: r for r in groups[a]}
         rb = {r["index"]: r for r in groups[b]}
         common = sorted(set(ra) & set(rb))
-        xa = np.array([ra[i]["reward"] for i in common], dtype=np.float64)
-        xb = np.array([rb[i]["reward"] for i in common], dtype=np.float64)
+        xa = np.array([ra[i]["team_reward"] for i in common], dtype=np.float64)
+        xb = np.array([rb[i]["team_reward"] for i in common], dtype=np.float64)
         diff = xa - xb
         if diff.size == 0 or not np.any(diff != 0):
             wp = 1.0
@@ -146,7 +147,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         row: dict[str, Any] = {m: mean_ci([r[m] for r in recs], m in BINARY) for m in METRICS}
         prof: dict[str, list[float]] = {}
         for r in recs:
-            prof.setdefault(r["profile"], []).append(r["reward"])
+            prof.setdefault(r["profile"], []).append(r["team_reward"])
         row["by_profile"] = {p: mean_ci(v) for p, v in sorted(prof.items())}
         acc = [t["goal_tracker"]["first_accuracy"] for r in recs for t in r["tracking"].values() if "goal_tracker" in t]
         row["tracker_first_accuracy"] = mean_ci(acc)
@@ -177,7 +178,7 @@ def format_table(summary: dict[str, Any]) -> str:
         ("npc ok %", "npc_success", 0, True),
         ("people ok %", "people_success", 0, True),
         ("joint %", "joint_success", 0, True),
-        ("reward", "reward", 1, False),
+        ("team_reward", "team_reward", 1, False),
         ("time s", "episode_s", 1, False),
         ("blocking", "ticks_blocking", 1, False),
         ("blocked", "ticks_blocked", 1, False),
@@ -185,7 +186,7 @@ def format_table(summary: dict[str, Any]) -> str:
     ]
     ctl = summary["controllers"]
     profiles = sorted({p for row in ctl.values() for p in row["by_profile"]})
-    head = ["controller"] + [c[0] for c in cols] + [f"reward|{p}" for p in profiles]
+    head = ["controller"] + [c[0] for c in cols] + [f"team_reward|{p}" for p in profiles]
     rows = [head]
     for kind, row in ctl.items():
         cells = [kind] + [_cell(row[m], d, pct) for _, m, d, pct in cols]
@@ -194,11 +195,11 @@ def format_table(summary: dict[str, Any]) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.append("")
-    lines.append("paired tests (a vs b): reward a-b, Wilcoxon p; joint success a-only/b-only, McNemar p")
+    lines.append("paired tests (a vs b): team_reward a-b, Wilcoxon p; joint success a-only/b-only, McNemar p")
     for t in summary["tests"]:
         j = t["joint_success"]
         lines.append(
-            f"  {t['a']} vs {t['b']}: reward {t['reward_diff']:+.1f} (p={t['wilcoxon_p']:.3g}); "
+            f"  {t['a']} vs {t['b']}: team_reward {t['reward_diff']:+.1f} (p={t['wilcoxon_p']:.3g}); "
             f"joint {j['a_only']}/{j['b_only']} (p={j['p']:.3g})"
         )
     return "\n".join(lines)

@@ -62,7 +62,6 @@ vectors, same b0 value, boards at once). ``PlanOptions(solver="sarsop")`` is the
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -73,6 +72,7 @@ import numpy as np
 from game_server.world import Action, World
 from npc_agent.cache import PolicyCache, cache_key
 from npc_agent.grounding import MacroStep, ObservationIndex
+from npc_agent.progress import ProgressLine
 from npc_agent.scripted import make_controller as make_scripted
 from planner.compile import Compiled, compile_model
 from planner.errors import ModelError
@@ -159,18 +159,6 @@ class Plan:
     advance: int | None = None
 
 
-def _progress_printer(prefix: str) -> Callable[[str], None]:
-    last = [0.0]
-
-    def progress(msg: str) -> None:
-        now = time.monotonic()
-        if now - last[0] >= 0.5:
-            last[0] = now
-            print(f"\r{prefix}: {msg}"[:150].ljust(80), end="", file=sys.stderr, flush=True)
-
-    return progress
-
-
 def _compile(scenario: Any, time_model: str, intent: str, options: PlanOptions, cache: PolicyCache) -> Compiled:
     opts = {"time_model": time_model, "intent": intent, "dt": options.dt, "max_phases": options.max_phases}
     key = cache_key("compiled", scenario.content_hash, opts)
@@ -248,15 +236,8 @@ def solve_cached(
 def _solve(
     compiled: Compiled, scenario: Any, what: str, options: PlanOptions, cache: PolicyCache, quiet: bool
 ) -> tuple[AlphaVectorPolicy, dict[str, Any]]:
-    shown = False
     label = f"solving {scenario.name} ({what}, {compiled.report['states']} states)"
-    printer = None if quiet else _progress_printer(label)
-
-    def progress(msg: str) -> None:
-        nonlocal shown
-        shown = True
-        printer(msg)  # type: ignore[misc]
-
+    printer = ProgressLine(label, interval=0.5, width=150)
     try:
         return solve_cached(
             compiled,
@@ -267,11 +248,10 @@ def _solve(
             dt=options.dt,
             max_phases=options.max_phases,
             cache=cache,
-            progress=None if printer is None else progress,
+            progress=None if quiet else printer,
         )
     finally:
-        if shown:  # end the progress line
-            print(file=sys.stderr)
+        printer.end()
 
 
 def _hidden_index(compiled: Compiled) -> dict[str, tuple[np.ndarray, ...]]:

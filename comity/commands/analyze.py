@@ -80,6 +80,12 @@ def run(args: argparse.Namespace) -> int:
         return _error(f"no such log: {', '.join(missing)}")
     if not paths:
         return _error("no .jsonl logs found in " + ", ".join(args.logs))
+    if args.plots:
+        from game_server.analysis.plots import plots_unavailable
+
+        why = plots_unavailable()  # before any log is read
+        if why is not None:
+            return _error(f"--plots: {why}")
     print(f"comity analyze: reading {len(paths)} logs", file=sys.stderr)
     try:
         report = analyze(paths, by=args.by)

@@ -57,6 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="solver seconds (default 30)")
     parser.add_argument("--no-courtesy", action="store_true", help="policy NPCs do not step aside while waiting")
     parser.add_argument("--json", action="store_true", help="print the summary and records as JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr (preparing, the episode bar)")
     parser.add_argument("--plot", metavar="FILE.png", help="write a plot of the summary")
     parser.add_argument(
         "--track-plot", metavar="FILE.png", help="write the posterior on each person's true goal over time"
@@ -102,6 +103,12 @@ def run(args: argparse.Namespace) -> int:
 
     if players.split(":", 1)[1] not in PRESETS:
         return _error(f"--players: unknown preset {players!r} (one of: {', '.join('scripted:' + p for p in PRESETS)})")
+    if args.plot or args.track_plot:
+        from game_server.analysis.plots import plots_unavailable
+
+        why = plots_unavailable()  # before any episode is played
+        if why is not None:
+            return _error(f"--{'plot' if args.plot else 'track-plot'}: {why}")
     if args.episodes < 1 or args.workers < 1:
         return _error("--episodes and --workers must be at least 1")
     try:
@@ -124,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         keep_series=bool(args.track_plot),
     )
     try:
-        records = run_arena(cfg, scenario=sc)
+        records = run_arena(cfg, scenario=sc, progress=not args.quiet)
     except (ValueError, PlannerError) as exc:
         return _error(str(exc))
     summary = summarize(records)

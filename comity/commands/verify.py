@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from typing import Any
 
 from comity.commands._scenario_args import (
@@ -116,29 +115,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--top", type=int, default=10, metavar="N", help="deviation states to list (default 10)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
 
 
 def _error(msg: str) -> int:
     return command_error("verify", msg)
 
 
-class _Progress:
-    """One overwritten line on stderr; :meth:`end` closes it if anything was shown."""
-
-    def __init__(self) -> None:
-        self.shown = False
-
-    def __call__(self, msg: str) -> None:
-        self.shown = True
-        print(f"\r{msg[:100]:<100}", end="", file=sys.stderr, flush=True)
-
-    def end(self) -> None:
-        if self.shown:
-            print(file=sys.stderr)
-            self.shown = False
-
-
-def _solve(scenario: Any, compiled: Any, args: argparse.Namespace, progress: _Progress) -> tuple[Any, dict[str, Any]]:
+def _solve(scenario: Any, compiled: Any, args: argparse.Namespace, progress: Any) -> tuple[Any, dict[str, Any]]:
     """Solve the NPC's model, through the NPC controllers' on-disk cache."""
     from npc_agent.cache import PolicyCache
     from npc_agent.controller import solve_cached
@@ -211,7 +195,9 @@ def run(args: argparse.Namespace) -> int:
         scenario = load_scenario_args(args)
     except ScenarioArgumentError as e:
         return _error(str(e))
-    progress = _Progress()
+    from npc_agent.progress import ProgressLine
+
+    progress = ProgressLine(enabled=not args.quiet)
     try:
         compiled = compile_model(
             scenario.model, time_model=args.time_model, intent=args.intent, max_phases=args.max_phases

@@ -56,7 +56,7 @@ class EpisodeRecord:
         time_to_goal_s: world seconds until the NPC reached its goal.
         reward: the NPC's return.
         person_reward: the people's mean return.
-        team_reward: every agent's return, summed (the arena's ``reward``).
+        team_reward: every agent's return, summed (the arena's ``team_reward``, the same name).
         npc_ticks_blocking: ticks the NPC stood in someone's way.
         npc_ticks_blocked: ticks the NPC was blocked.
         person_ticks_blocked: ticks people were blocked (summed).

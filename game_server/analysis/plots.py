@@ -13,9 +13,10 @@ Each returns the path written, or ``None`` when there is nothing to draw.
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
@@ -23,7 +24,18 @@ from game_server.analysis.metrics import EpisodeRecord, belief_on_truth
 from game_server.analysis.report import Report
 from game_server.session_log import SessionLogContents
 
-__all__ = ["plot_all", "plot_belief", "plot_heatmaps", "plot_outcomes", "plot_subscales"]
+__all__ = [
+    "INSTALL_PLOTS",
+    "PLOTS_EXTRA",
+    "error_bar_lengths",
+    "plots_unavailable",
+    "pyplot",
+    "plot_all",
+    "plot_belief",
+    "plot_heatmaps",
+    "plot_outcomes",
+    "plot_subscales",
+]
 
 _DPI = 80
 
@@ -32,7 +44,30 @@ def _group(rec: EpisodeRecord, by: str) -> str:
     return "/".join(str(getattr(rec, f.strip())) for f in by.split(",") if f.strip())
 
 
-def _plt() -> Any:
+#: The extra that brings matplotlib, and how to install it.
+PLOTS_EXTRA: Final = "plots"
+INSTALL_PLOTS: Final = f"pip install 'comity[{PLOTS_EXTRA}]'"
+
+
+def plots_unavailable() -> str | None:
+    """Why plots cannot be drawn here (matplotlib missing, and which extra to install), or ``None``.
+
+    Cheap (finds the module without importing it), so a command calls it before any work starts.
+    """
+    if importlib.util.find_spec("matplotlib") is None:
+        return f"plots need matplotlib, which is not installed: {INSTALL_PLOTS}"
+    return None
+
+
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the Agg backend (files only, no display).
+
+    Raises:
+        ModuleNotFoundError: if matplotlib is not installed; the message names the extra to install.
+    """
+    why = plots_unavailable()
+    if why is not None:
+        raise ModuleNotFoundError(why, name="matplotlib")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -41,8 +76,18 @@ def _plt() -> Any:
     return plt
 
 
+def error_bar_lengths(rows: Any) -> np.ndarray:
+    """Error-bar lengths for matplotlib's ``yerr``: never negative, 0 where unknown.
+
+    A Wilson bound can sit a rounding error on the wrong side of its estimate (0.9999999
+    under a rate of 1.0 when every episode succeeded), which matplotlib refuses.
+    """
+    return np.clip(np.nan_to_num(np.asarray(rows, dtype=np.float64)), 0.0, None)
+
+
 def _err(d: dict[str, Any]) -> tuple[float, float]:
-    return d["estimate"] - d["low"], d["high"] - d["estimate"]
+    low, high = error_bar_lengths([d["estimate"] - d["low"], d["high"] - d["estimate"]])
+    return float(low), float(high)
 
 
 def plot_outcomes(report: Report, path: str | Path) -> Path | None:
@@ -52,7 +97,7 @@ def plot_outcomes(report: Report, path: str | Path) -> Path | None:
         report: the analysis.
         path: the PNG to write.
     """
-    plt = _plt()
+    plt = pyplot()
     g = report.groups
     if not g:
         return None
@@ -89,7 +134,7 @@ def plot_belief(
         path: the PNG to write.
         by: the grouping (colours), as :func:`game_server.analysis.report.analyze`'s.
     """
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 2.8), dpi=_DPI)
     colours = {}
     drawn = False
@@ -148,7 +193,7 @@ def plot_heatmaps(
         path: the PNG to write.
         by: the grouping (one panel each).
     """
-    plt = _plt()
+    plt = pyplot()
     rows = _map_of(contents)
     if not rows:
         return None
@@ -192,7 +237,7 @@ def plot_subscales(report: Report, path: str | Path) -> Path | None:
         report: the analysis.
         path: the PNG to write.
     """
-    plt = _plt()
+    plt = pyplot()
     keys = sorted({k for g in report.groups for k in report.subjective[g]})
     if not keys:
         return None

@@ -317,7 +317,8 @@ def analyze(paths: Sequence[str | Path], *, by: str = "condition") -> Report:
         by: the record field(s) to group by (``condition``, ``npc_kind``, ``scenario`` ...);
             several joined by commas give one group per combination
             (``condition,true_intention`` -> ``pogsmdp/exit``, as the seed's Fig. 10 splits
-            reward by the passenger's intention).
+            reward by the passenger's intention). Logs of more than one scenario are
+            always grouped by scenario first (``scenario`` is put in front of ``by``, with a note).
 
     Returns:
         The report.
@@ -338,11 +339,18 @@ def analyze(paths: Sequence[str | Path], *, by: str = "condition") -> Report:
             "(try condition, npc_kind, scenario, participant, true_intention)"
         )
 
+    notes: list[str] = []
+    scenarios = sorted({str(r.scenario) for r in records})
+    if len(scenarios) > 1 and "scenario" not in fields:
+        # episodes of different scenarios are never one group: their measures do not mean the same
+        fields.insert(0, "scenario")
+        by = ",".join(fields)
+        notes.append(f"the logs come from {len(scenarios)} scenarios ({', '.join(scenarios)}): grouped by {by}")
+
     def group_of(r: EpisodeRecord) -> str:
         return "/".join(str(getattr(r, f)) for f in fields)
 
     groups = tuple(sorted({group_of(r) for r in records}))
-    notes: list[str] = []
     incomplete = [r for r in records if not r.complete]
     if incomplete:
         notes.append(

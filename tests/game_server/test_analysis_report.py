@@ -34,10 +34,11 @@ def write_log(
     answers: dict[str, int] | None = None,
     blocking: int = 0,
     footer: bool = True,
+    scenario: str = "elevator",
 ) -> Path:
     log = SessionLog(path)
     log.header(
-        scenario="elevator",
+        scenario=scenario,
         content_hash="x",
         seed=seed,
         tick_hz=4.0,
@@ -301,3 +302,39 @@ def test_cronbach_alpha_takes_one_row_per_participant_averaging_their_repeated_a
     assert rel["by_group"]["A"] == {"alpha": pytest.approx(0.9375), "n_respondents": 3, "n_administrations": 6}
     assert rel["by_group"]["B"] == {"alpha": pytest.approx(0.9375), "n_respondents": 3, "n_administrations": 3}
     assert "| 0.94 (A 0.94, B 0.94; 3/9) |" in format_table(analyze(paths))
+
+
+def test_every_episode_succeeding_still_plots(tmp_path: Path) -> None:
+    """A Wilson bound a rounding error under the rate 1.0 must not become a negative error bar."""
+    paths = [write_log(tmp_path / f"a{i}.jsonl", condition="pogsmdp", seed=i, npc_reached=True) for i in range(10)]
+    report = analyze(paths)
+    assert report.objective["pogsmdp"]["success"]["high"] < 1.0  # the case that crashed
+    made = plot_all(report, tmp_path / "plots")
+    assert any(p.name.startswith("outcomes") for p in made)
+
+
+def test_logs_of_two_scenarios_are_never_one_group(tmp_path: Path) -> None:
+    paths = [
+        write_log(tmp_path / "e.jsonl", condition="pogsmdp", scenario="elevator"),
+        write_log(tmp_path / "b.jsonl", condition="pogsmdp", scenario="narrow_bridge", seed=1),
+    ]
+    report = analyze(paths)
+    assert report.groups == ("elevator/pogsmdp", "narrow_bridge/pogsmdp")
+    assert report.by == "scenario,condition"
+    assert any("2 scenarios" in n for n in report.notes)
+    assert analyze(paths[:1]).groups == ("pogsmdp",)
+
+
+def test_analyze_without_matplotlib_names_the_extra_before_reading_logs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    path = write_log(tmp_path / "a.jsonl", condition="pogsmdp")
+    assert comity(["analyze", str(path), "--plots", str(tmp_path / "plots")]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'comity[plots]'" in err and "matplotlib" in err
+    assert "reading" not in err and "Traceback" not in err
+    assert not (tmp_path / "plots").exists()

@@ -90,7 +90,7 @@ def test_paired_tests_use_discordant_pairs_and_signed_ranks():
             {
                 "kind": "a",
                 "index": i,
-                "reward": 100.0,
+                "team_reward": 100.0,
                 "joint_success": True,
                 "npc_success": True,
                 "people_success": True,
@@ -101,7 +101,7 @@ def test_paired_tests_use_discordant_pairs_and_signed_ranks():
             {
                 "kind": "b",
                 "index": i,
-                "reward": 100.0 if ok else -20.0,
+                "team_reward": 100.0 if ok else -20.0,
                 "joint_success": ok,
                 "npc_success": ok,
                 "people_success": True,
