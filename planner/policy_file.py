@@ -30,7 +30,7 @@ from planner.policy import AlphaVectorPolicy
 from planner.pomdp_lexer import read_text
 from planner.pomdp_writer import format_number
 
-__all__ = ["format_alpha", "read_alpha", "read_sarsop_policy", "write_alpha"]
+__all__ = ["format_alpha", "read_alpha", "read_policy", "read_sarsop_policy", "write_alpha"]
 
 #: Action indices and XML sizes must stay below this.
 _MAX_ACTION = 2**31
@@ -235,6 +235,49 @@ class _PolicyXML:
         if not math.isfinite(v):
             raise self.fail(f"value {s[:40]!r} is not finite", line, col)
         return v
+
+
+def _is_sarsop(name: str) -> bool:
+    """Whether ``name`` is a SARSOP policy: a ``.policy`` suffix, else XML at the start of the file."""
+    if name.lower().endswith(".policy"):
+        return True
+    if name.lower().endswith(".alpha"):
+        return False
+    try:
+        with open(name, "rb") as f:
+            head = f.read(256).lstrip(b"\xef\xbb\xbf \t\r\n")
+    except OSError:
+        return False  # read_alpha names the file in its error
+    return head.startswith(b"<")
+
+
+def read_policy(path: str | os.PathLike[str], action_names: Sequence[str] = ()) -> AlphaVectorPolicy:
+    """Read a policy file of either kind: SARSOP ``.policy`` XML or pomdp-solve ``.alpha``.
+
+    The kind is the suffix (``.policy`` / ``.alpha``), else the content (XML starts with ``<``).
+
+    Args:
+        path: the file.
+        action_names: the model's action names; every action index must be below their
+            number, and they are attached to the policy.
+
+    Returns:
+        The policy.
+
+    Raises:
+        ParseError: as :func:`read_sarsop_policy` or :func:`read_alpha` raise it, and for a
+            SARSOP action number outside ``action_names``.
+    """
+    name = os.fspath(path)
+    if not _is_sarsop(name):
+        return read_alpha(name, action_names)
+    policy = read_sarsop_policy(name)
+    if action_names:
+        top = int(policy.alpha_actions.max())
+        if top >= len(action_names):
+            raise ParseError(name, 1, 1, f"action {top} out of range: the model has {len(action_names)} actions")
+        policy = AlphaVectorPolicy(policy.alphas, policy.alpha_actions, tuple(action_names))
+    return policy
 
 
 def read_sarsop_policy(path: str | os.PathLike[str]) -> AlphaVectorPolicy:

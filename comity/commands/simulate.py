@@ -25,7 +25,9 @@ DESCRIPTION = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``comity simulate``'s options to ``parser``."""
     parser.add_argument("model", metavar="MODEL.pomdp", help="the model the policy tracks its belief in")
-    parser.add_argument("--policy", required=True, metavar="FILE.alpha", help="the policy (pomdp-solve .alpha)")
+    parser.add_argument(
+        "--policy", required=True, metavar="FILE", help="the policy: pomdp-solve .alpha or SARSOP .policy"
+    )
     parser.add_argument("--world", metavar="OTHER.pomdp", help="run the episodes in this model instead")
     parser.add_argument("--episodes", type=int, default=1000, help="number of episodes (default 1000)")
     parser.add_argument("--steps", type=int, default=500, help="step limit per episode (default 500)")
@@ -55,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from planner.simulate import evaluate
 
     try:
-        from planner.policy_file import read_alpha
+        from planner.policy_file import read_policy
         from planner.pomdp_file import read_pomdp
     except ImportError as e:  # pragma: no cover - only before the file readers exist
         return _error(f"the .pomdp/.alpha readers are not available in this install ({e})")
@@ -67,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         model = read_pomdp(args.model)
         world = read_pomdp(args.world) if args.world else None
-        policy = read_alpha(args.policy)
+        policy = read_policy(args.policy)
     except OSError as e:
         return _error(f"{e.filename or ''}: {e.strerror or e}")
     except PlannerError as e:

@@ -41,7 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from planner.verify import AGREEMENT_THRESHOLD, EPSILON, HARM_THRESHOLD
 
     add_scenario_arguments(parser)
-    parser.add_argument("--policy", metavar="FILE.alpha", help="the NPC's policy (default: solve for it)")
+    parser.add_argument(
+        "--policy",
+        metavar="FILE",
+        help="the NPC's policy: a .alpha file or a SARSOP .policy file (default: solve for it)",
+    )
     parser.add_argument("--person", metavar="NAME", help="whose behaviour to replace (default: the first person)")
     parser.add_argument(
         "--time-model", choices=("phase", "memoryless", "cph"), default="phase", help="the NPC's model (default phase)"
@@ -182,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``comity verify``. Returns 0 if acceptable, 1 if not, 2 on bad input."""
     from planner.compile import compile_model
     from planner.errors import PlannerError
-    from planner.policy_file import read_alpha
+    from planner.policy_file import read_policy
     from planner.verify import verify
 
     if not 0.0 <= args.agreement <= 1.0:
@@ -203,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
             scenario.model, time_model=args.time_model, intent=args.intent, max_phases=args.max_phases
         )
         if args.policy:
-            policy = read_alpha(args.policy, compiled.pomdp.actions)
+            policy = read_policy(args.policy, compiled.pomdp.actions)
             if policy.n_states != compiled.pomdp.n_states:
                 return _error(
                     f"{args.policy}: vectors over {policy.n_states} states, the compiled "

@@ -274,3 +274,25 @@ def test_row_sampler_draws_columns_with_the_row_probabilities():
         freq = np.bincount(draws, minlength=4) / n
         assert np.allclose(freq, m.toarray()[row], atol=0.005)
         assert not np.any(freq[m.toarray()[row] == 0])
+
+
+def test_simulate_command_runs_a_sarsop_policy_file(tmp_path, capsys):
+    """A SARSOP .policy file (a fixture) runs as the same vectors written as .alpha do."""
+    import json
+    from pathlib import Path
+
+    from comity.cli import main
+    from planner.policy_file import read_sarsop_policy, write_alpha
+
+    root = Path(__file__).resolve().parents[2]
+    model = root / "models" / "benchmarks" / "Tiger.pomdp"
+    xml = Path(__file__).parent / "fixtures" / "tiger.policy"
+    alpha = tmp_path / "tiger.alpha"
+    write_alpha(read_sarsop_policy(xml), alpha)
+    runs = []
+    for policy in (xml, alpha):
+        argv = ["simulate", str(model), "--policy", str(policy), "--episodes", "200", "--steps", "50"]
+        assert main([*argv, "--seed", "1", "--json", "--quiet"]) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    assert runs[0]["mean"] == runs[1]["mean"]
+    assert runs[0]["policy"].endswith("tiger.policy")

@@ -300,6 +300,36 @@ def test_cli_verdict_as_json_with_a_policy_file(tmp_path, capsys):
     assert out["deviations"][0]["best"] == "passenger_exits"
 
 
+def _sarsop_xml(policy) -> str:
+    """``policy`` written as SARSOP writes a ``.policy`` file."""
+    k, n = policy.alphas.shape
+    rows = "".join(
+        f'<Vector action="{int(a)}" obsValue="0">{" ".join(repr(float(v)) for v in row)} </Vector>\n'
+        for a, row in zip(policy.alpha_actions, policy.alphas, strict=True)
+    )
+    return (
+        '<?xml version="1.0" encoding="ISO-8859-1"?>\n<Policy version="0.1" type="value" model="m">\n'
+        f'<AlphaVector vectorLength="{n}" numObsValue="1" numVectors="{k}">\n{rows}</AlphaVector>\n</Policy>\n'
+    )
+
+
+def test_cli_takes_a_sarsop_policy_file_with_the_same_verdict_as_the_alpha_file(tmp_path, capsys):
+    path = tmp_path / "doorway.yaml"
+    path.write_text(DOORWAY)
+    c = compile_model(_model())
+    for action, verdict in (("move", 1), ("wait", 0)):
+        policy = _constant(c, action)
+        alpha, xml = tmp_path / f"{action}.alpha", tmp_path / f"{action}.policy"
+        write_alpha(policy, alpha)
+        xml.write_text(_sarsop_xml(policy))
+        assert main(["verify", str(path), "--policy", str(alpha), "--json"]) == verdict
+        from_alpha = json.loads(capsys.readouterr().out)
+        assert main(["verify", str(path), "--policy", str(xml), "--json"]) == verdict
+        from_xml = json.loads(capsys.readouterr().out)
+        assert from_xml["acceptable"] == from_alpha["acceptable"]
+        assert from_xml["deviations"] == from_alpha["deviations"]
+
+
 def test_cli_harm_decides_the_gate_verdict_unless_turned_off(tmp_path, capsys):
     path = tmp_path / "doorway.yaml"
     path.write_text(DOORWAY)
