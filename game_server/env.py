@@ -13,7 +13,9 @@
 * Actions: ``Discrete(6)`` — :class:`game_server.world.Action`.
 * Rewards: the scenario's (per tick, plus the goal reward when the episode ends).
 * Terminations: every agent when the world ends (end condition, goals, deadlock);
-  truncations: every agent at ``max_ticks``.
+  truncations: every agent at the scenario's ``max_ticks``, or after ``max_cycles``
+  steps when that option is given (PettingZoo's convention, checked by its
+  ``max_cycles_test``).
 * Seeding: ``reset(seed=s)`` builds ``World(spec, s)`` and seeds the scripted
   players' generator from ``s``; ``reset()`` without a seed draws the next world
   seed from the env's own generator.
@@ -67,6 +69,7 @@ class ComityParallelEnv(ParallelEnv):
         view_radius: int = 3,
         render_mode: str | None = None,
         overrides: Mapping[str, str] | None = None,
+        max_cycles: int | None = None,
     ) -> None:
         """Args:
         scenario: a shipped scenario's name, a path, or a :class:`WorldSpec`.
@@ -79,10 +82,16 @@ class ComityParallelEnv(ParallelEnv):
         view_radius: radius of the local grid view.
         render_mode: ``None``, ``"ansi"`` or ``"human"``.
         overrides: scenario parameter overrides (``{"noise": "0.4"}``).
+        max_cycles: truncate every agent after this many steps (default: only the
+            scenario's ``max_ticks`` ends an episode that no goal or rule ends).
 
         Raises:
-            ValueError: on an unknown seat, controller name or render mode.
+            ValueError: on an unknown seat, controller name or render mode, or a
+                ``max_cycles`` below 1.
         """
+        if max_cycles is not None and int(max_cycles) < 1:
+            raise ValueError(f"max_cycles must be at least 1, got {max_cycles}")
+        self.max_cycles = None if max_cycles is None else int(max_cycles)
         self.spec = load_world_spec(scenario, overrides)
         if render_mode not in (None, "ansi", "human"):
             raise ValueError(f"render_mode must be None, 'ansi' or 'human', got {render_mode!r}")
@@ -198,6 +207,8 @@ class ComityParallelEnv(ParallelEnv):
         done = w.done
         term = done and not w.truncated
         trunc = done and w.truncated
+        if not done and self.max_cycles is not None and w.tick >= self.max_cycles:
+            done = trunc = True
         obs = {a: self._observe(a) for a in agents}
         terminations = dict.fromkeys(agents, term)
         truncations = dict.fromkeys(agents, trunc)

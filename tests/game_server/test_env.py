@@ -6,7 +6,7 @@ import warnings
 
 import numpy as np
 import pytest
-from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test, seed_test
+from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parallel_seed_test, render_test, seed_test
 
 from game_server.env import env, parallel_env
 from game_server.world.testing import SHIPPED_WORLDS, shipped_world_spec
@@ -223,3 +223,21 @@ def test_controllers_are_built_from_objects_factories_classes_and_registered_nam
         build_controller(lambda seat: 42, "player_0")
     with pytest.raises(ValueError, match="without ':'"):
         register_controller("a:b", lambda name, seat: Still())
+
+
+def test_pettingzoos_max_cycles_test_passes() -> None:
+    import game_server.env as module
+
+    max_cycles_test(module)
+
+
+def test_max_cycles_truncates_every_agent_at_that_step() -> None:
+    e = parallel_env("elevator", max_cycles=3)
+    e.reset(seed=0)
+    for _ in range(2):
+        _, _, term, trunc, _ = e.step({})
+        assert not any(trunc.values()) and not any(term.values())
+    _, _, term, trunc, _ = e.step({})
+    assert all(trunc.values()) and not any(term.values()) and e.agents == []
+    with pytest.raises(ValueError, match="max_cycles"):
+        parallel_env("elevator", max_cycles=0)
