@@ -1,8 +1,11 @@
 """The full-screen curses client.
 
 The screen is drawn by :func:`human_client.render.render_screen` (pure); this module
-only reads keys, keeps the mode (play, talk, help, questionnaire) and moves messages
-between the keyboard, the :class:`~human_client.connection.Connection` and the model.
+only reads keys, keeps the mode (play, talk, help, the final frame, the episode's
+account, questionnaire) and moves messages between the keyboard, the
+:class:`~human_client.connection.Connection` and the model. At the end of an episode
+the last frame stays on screen (Enter goes on), then the account of the episode
+(:func:`human_client.account.episode_account`), then the questionnaire.
 Keys are read through ``loop.add_reader`` on stdin, so the event loop never blocks
 on the terminal.
 """
@@ -12,14 +15,17 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import curses
+import os
 import sys
 from typing import Any
 
 from game_server import protocol
+from human_client.account import end_reason_text, episode_account
 from human_client.connection import Connection, Status
 from human_client.keys import command_for_key
+from human_client.legend import help_lines
 from human_client.questionnaire import Questionnaire, render_item
-from human_client.render import HELP_LINES, ClientModel, outcome_line, render_screen, study_lines
+from human_client.render import ClientModel, outcome_line, render_screen, study_lines
 
 __all__ = ["CursesApp", "run_curses"]
 
@@ -68,6 +74,16 @@ class CursesApp:
             asyncio.get_running_loop().create_task(self.conn.bye())
 
     def _on_key(self, key: int | str) -> None:
+        if key == curses.KEY_RESIZE:
+            with contextlib.suppress(AttributeError, curses.error):
+                curses.update_lines_cols()
+            return
+        if self.mode in ("final", "account"):
+            if key in ("q", "Q"):
+                self._quit()
+            elif key in ("\n", "\r", " ", curses.KEY_ENTER):
+                self._advance_end()
+            return
         if self.mode == "study":
             if key in ("y", "Y", "\n", "\r", curses.KEY_ENTER):
                 self.mode, self.model.acted = "play", True
@@ -111,6 +127,18 @@ class CursesApp:
             self.model.acted = True
             asyncio.get_running_loop().create_task(self.conn.act(cmd))
 
+    def _advance_end(self) -> None:
+        """Final frame -> account -> questionnaire (or the end screen, or quitting)."""
+        if self.mode == "final":
+            self.mode = "account"
+            return
+        if self.quiz is not None:
+            self.mode = "quiz"
+        elif self.offer_again or self._closed:
+            self.mode = "over"
+        else:
+            self._quit()
+
     def _quiz_key(self, key: int | str) -> None:
         quiz = self.quiz
         assert quiz is not None
@@ -132,15 +160,26 @@ class CursesApp:
         if self.mode == "study":
             lines = study_lines(self.model.study, width)
         elif self.mode == "help":
-            lines = list(HELP_LINES)
+            lines = help_lines(self.model) + ["", "(any key closes this help)"]
+        elif self.mode == "final":
+            ended = self.model.ended
+            why = (
+                end_reason_text(ended.outcome.get("reason"), self.model.end_detail)
+                if ended and isinstance(ended.outcome, dict)
+                else "the episode is over"
+            )
+            banner = f"Episode over: {why}. Press Enter for what happened."
+            lines = render_screen(self.model, width, height, banner=banner)
+        elif self.mode == "account":
+            more = "Press Enter to answer a few questions." if self.quiz is not None else self._next_line()
+            lines = episode_account(self.model, width) + ["", more]
         elif self.mode == "quiz" and self.quiz is not None:
             head = outcome_line(self.model.ended.outcome if self.model.ended else None, self.model.you)
             lines = [head, "A few questions about the other character:", ""] + render_item(self.quiz, width)
             if self.quiz.done:
                 lines[-1:] = [self._next_line()]
         elif self.mode == "over":
-            head = outcome_line(self.model.ended.outcome if self.model.ended else None, self.model.you)
-            lines = [head, "", self._next_line()]
+            lines = episode_account(self.model, width) + ["", self._next_line()]
         else:
             lines = render_screen(self.model, width, height, prompt=self.typed if self.mode == "talk" else None)
         self.screen.erase()
@@ -177,8 +216,9 @@ class CursesApp:
                     if msg.kind == "closed":
                         self.exit_code = 0 if (self.conn.ended or self.conn._quit) else 1
                         self._closed = True
-                        if self.conn._quit or not (self.mode == "over" or (self.quiz is not None and self.quiz.done)):
-                            break  # else the thank-you screen stays until q (or n)
+                        ending = self.mode in ("over", "final", "account") or (self.quiz is not None and self.quiz.done)
+                        if self.conn._quit or not ending:
+                            break  # else the last screens stay until q (or n)
                 elif msg is not None:
                     self.model.apply(msg)
                     if isinstance(msg, protocol.Welcome) and msg.study and not self._study_shown:
@@ -186,11 +226,7 @@ class CursesApp:
                     if isinstance(msg, protocol.EpisodeEnd):
                         if msg.questionnaire:
                             self.quiz = Questionnaire(list(msg.questionnaire))
-                            self.mode = "quiz"
-                        elif self.offer_again:
-                            self.mode = "over"
-                        else:
-                            self._quit()
+                        self.mode, self.typed = "final", ""  # the last frame first, then the account
                 self._dirty = self._dirty or msg is not None
                 if self._dirty:
                     self.draw()
@@ -216,5 +252,8 @@ def run_curses(conn: Connection, *, offer_again: bool = False) -> int:
     def main(screen: Any) -> int:
         return asyncio.run(CursesApp(screen, conn, offer_again=offer_again).run())
 
-    curses.use_env(False)  # size from the terminal itself, not stale LINES/COLUMNS variables
+    # The size comes from the terminal itself: stale LINES/COLUMNS variables (a shell that
+    # never updated them) would pin it, and use_env(False) would take terminfo's 80x24.
+    for var in ("LINES", "COLUMNS"):
+        os.environ.pop(var, None)
     return int(curses.wrapper(main))

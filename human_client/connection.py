@@ -18,12 +18,36 @@ from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
 
 from game_server import protocol
 
-__all__ = ["Connection", "Status"]
+__all__ = ["Connection", "Status", "url_problem"]
 
 _BACKOFF: Final = (0.1, 0.25, 0.5, 1.0, 2.0)
 #: At most this many ``act`` messages a second (a held key repeats faster; the server
 #: uses only the last action before each tick, and rate-limits floods).
 MAX_ACTS_PER_S: Final = 12.0
+
+
+def url_problem(url: str) -> str | None:
+    """What is wrong with a server URL (scheme, host, port range), or ``None`` if it looks usable.
+
+    Checked before connecting, so a typo is a clear error instead of a retry loop.
+    """
+    from urllib.parse import urlsplit
+
+    if not url.startswith(("ws://", "wss://")):
+        return f"{url!r} is not a ws:// or wss:// URL"
+    parts = urlsplit(url)
+    text = parts.netloc.rpartition("@")[2].rpartition("]")[2].rpartition(":")[2] if ":" in parts.netloc else ""
+    try:
+        port = parts.port
+    except ValueError:  # a port that is not a number, or out of range
+        if text.isdigit():
+            return f"{url}: port {int(text)} is out of range (1-65535)"
+        return f"{url}: bad port {text!r} (a number from 1 to 65535)"
+    if not parts.hostname:
+        return f"{url}: no host"
+    if port is not None and not 1 <= port <= 65535:
+        return f"{url}: port {port} is out of range (1-65535)"
+    return None
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,6 +100,7 @@ class Connection:
         self._last_act = -1e9
         self._act_flush: asyncio.Task[None] | None = None
         self._joined = asyncio.Event()
+        self._connecting: asyncio.Task[None] | None = None
 
     async def send(self, msg: protocol.ClientMessage, *, wait_s: float = 10.0) -> bool:
         """Send a message, waiting up to ``wait_s`` for a (re)connection; ``False`` if it was dropped."""
@@ -115,15 +140,35 @@ class Connection:
         self._act_flush = loop.create_task(flush())
 
     async def bye(self) -> None:
-        """Say bye and stop (no reconnect)."""
+        """Say bye and stop (no reconnect); a connection still being opened is abandoned at once."""
         self._quit = True
+        if self.ws is None and self._connecting is not None and not self._connecting.done():
+            self._connecting.cancel()  # run() then reports ``closed`` without waiting for the timeout
+            return
         await self.send(protocol.Bye(), wait_s=0)
         if self.ws is not None:
             with contextlib.suppress(Exception):
                 await self.ws.close()
 
     async def run(self) -> None:
-        """Connect, read until the end, reconnecting after drops. Always ends with a ``closed`` status."""
+        """Connect, read until the end, reconnecting after drops. Always ends with a ``closed`` status.
+
+        :meth:`bye` while connecting (or waiting to reconnect) stops at once; an address
+        that cannot be used at all (a port out of range) ends it without retrying.
+        """
+        self._connecting = asyncio.current_task()
+        try:
+            await self._run()
+        except asyncio.CancelledError:
+            if not self._quit:
+                raise
+            self.detail = self.detail or "quit while connecting"
+            self.ws = None
+            await self.incoming.put(Status("closed", self.detail))
+        finally:
+            self._connecting = None
+
+    async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         failed_since: float | None = None
         tries = 0
@@ -164,6 +209,9 @@ class Connection:
                 detail = f"{type(exc).__name__}: {exc}"[:120]
             except InvalidURI as exc:
                 detail = str(exc)
+                break
+            except (ValueError, OverflowError) as exc:  # e.g. "Port out of range 0-65535": retrying cannot help
+                detail = f"cannot connect to {self.url} ({exc})"
                 break
             finally:
                 self.ws = None

@@ -23,7 +23,9 @@ import threading
 from typing import Final, TextIO
 
 from game_server import protocol
+from human_client.account import episode_account
 from human_client.connection import Connection, Status
+from human_client.legend import help_lines
 from human_client.questionnaire import Questionnaire, render_item
 from human_client.render import ClientModel, describe_state, quest_text, study_lines
 
@@ -49,12 +51,12 @@ _WORDS: Final[dict[str, str]] = {
     "use": "interact",
 }
 #: Said after the welcome while the episode waits for the first command.
-PLAIN_START_LINE: Final = "the episode starts with your first command: a move (n s e w), or '.' to wait"
+PLAIN_START_LINE: Final = "the episode starts with your first command: a move (north south east west), or '.' to wait"
 #: Said at the end when another episode is offered.
 PLAIN_AGAIN_LINE: Final = "type n for another episode, q to quit"
 _HELP: Final = (
-    "commands: north south east west (n s w, up down left right), wait (.), interact (e), "
-    "say TEXT, emote TEXT, look, help, quit"
+    "commands: north south east west (short: n s w, or up down left right; e is interact, not east), "
+    "wait (.), interact (e), say TEXT, emote TEXT, look, help, quit (q)"
 )
 
 
@@ -160,7 +162,7 @@ async def run_plain(
     async def next_line() -> str | None:
         nonlocal eof
         if eof:
-            return None
+            await asyncio.Event().wait()  # the input ended: nothing more will come (never spin on it)
         line = await lines.get()
         eof = line is None
         return line
@@ -205,9 +207,11 @@ async def run_plain(
                         say(m)
                 elif isinstance(msg, protocol.EpisodeEnd):
                     say(list(model.log)[-1])
+                    for text in episode_account(model, 100)[1:]:
+                        say(text)
                     if msg.questionnaire and not eof:
                         quiz = Questionnaire(list(msg.questionnaire))
-                        say("\n".join(render_item(quiz)))
+                        say("\n".join(render_item(quiz, plain=True)))
                     elif offer_again and not eof:
                         deciding = True
                         say(PLAIN_AGAIN_LINE)
@@ -249,9 +253,9 @@ async def run_plain(
                     await conn.send(protocol.Answer(item, value))
                     if quiz.done and offer_again:
                         deciding = True
-                        say("\n".join(render_item(quiz)[:-1] + [PLAIN_AGAIN_LINE]))
+                        say("\n".join(render_item(quiz, plain=True) + [PLAIN_AGAIN_LINE]))
                         continue
-                    say("\n".join(render_item(quiz)))
+                    say("\n".join(render_item(quiz, plain=True)))
                     if quiz.done:
                         await asyncio.sleep(0.1)
                         await conn.bye()
@@ -260,7 +264,7 @@ async def run_plain(
                 if cmd is None:
                     say(f"unknown command {line.strip()!r}; {_HELP}")
                 elif cmd == "help":
-                    say(_HELP)
+                    say("\n".join(help_lines(model, plain=True)))
                 elif cmd == "look":
                     if model.state is not None:
                         say(describe_state(model.state, model.you))

@@ -7,6 +7,7 @@ per item as it is confirmed.
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -92,10 +93,18 @@ class Questionnaire:
         return item, value
 
 
-def render_item(q: Questionnaire, width: int = 80) -> list[str]:
-    """The screen for the current item: progress, the statement, the scale with the highlight."""
+def render_item(q: Questionnaire, width: int = 80, *, plain: bool = False) -> list[str]:
+    """The screen for the current item: progress, the statement (wrapped to ``width``), the scale.
+
+    Args:
+        q: the questionnaire.
+        width: columns available.
+        plain: for the line-mode client, where a number is typed and Enter pressed
+            (no arrow keys, no ``q`` key).
+    """
     if q.done:
-        return ["Thank you! Your answers were sent.", "", "Press q to quit."]
+        thanks = "Thank you! Your answers were sent."
+        return [thanks] if plain else [thanks, "", "Press q to quit."]
     item = q.items[q.index]
     lo, hi = int(item["min"]), int(item["max"])
     labels = list(item.get("labels") or [])
@@ -107,11 +116,14 @@ def render_item(q: Questionnaire, width: int = 80) -> list[str]:
     lines = [
         f"Question {q.index + 1} of {len(q.items)}",
         "",
-        str(item["text"])[:width],
+        *(textwrap.wrap(str(item["text"]), max(20, width - 1)) or [""]),
         "",
         scale,
     ]
     if len(labels) >= 2:
         lines.append(f"{lo} = {labels[0]}, {hi} = {labels[-1]}")
-    lines += ["", f"Press {lo}-{hi} (or left/right) to choose, Enter to confirm."]
+    if plain:
+        lines += ["", f"Type a number from {lo} to {hi}, then Enter."]
+    else:
+        lines += ["", f"Press {lo}-{hi} (or left/right) to choose, Enter to confirm."]
     return lines

@@ -18,11 +18,12 @@ from typing import Any, Final
 from game_server import protocol
 
 __all__ = [
-    "HELP_LINES",
     "START_LINE",
     "WAITING_LINE",
     "ClientModel",
     "describe_state",
+    "entity_glyph",
+    "object_glyph",
     "outcome_line",
     "quest_text",
     "render_map",
@@ -32,25 +33,24 @@ __all__ = [
     "timers_text",
 ]
 
-HELP_LINES: Final = (
-    "Keys",
-    "  arrows / WASD / hjkl   move",
-    "  .                       wait a tick",
-    "  e                       interact (press a button, use a door)",
-    "  t                       talk (type a line, Enter to send, Esc to cancel)",
-    "  ?                       this help (any key closes it)",
-    "  q                       quit",
-    "",
-    "On the map: @ is you, N the NPC, letters other people, + doors.",
-)
-
-#: Glyphs for object kinds and states, drawn over the map.
+#: Glyphs for object kinds and states, drawn over the map (the help screen's legend names them).
 _OBJECT_GLYPHS: Final[dict[tuple[str, str], str]] = {
     ("door", "open"): "'",
     ("door", "closed"): "+",
     ("gate", "open"): "'",
     ("gate", "closed"): "|",
 }
+
+
+def object_glyph(obj: Mapping[str, Any]) -> str:
+    """The glyph drawn for an object dict (its own ``glyph``, else by kind and state), or ``""``."""
+    glyph = obj.get("glyph") or _OBJECT_GLYPHS.get((str(obj.get("kind")), str(obj.get("state"))))
+    return str(glyph)[0] if glyph else ""
+
+
+def entity_glyph(ent: Mapping[str, Any]) -> str:
+    """The glyph drawn for an entity dict other than yourself (its ``glyph``, else ``N`` / ``P`` by role)."""
+    return str(ent.get("glyph") or ("N" if ent.get("role") == "npc" else "P"))[0]
 
 
 @dataclass(slots=True)
@@ -74,6 +74,7 @@ class ClientModel:
         waiting_start: the episode waits for every person's first action (``welcome.start_on_action``)
             and has not ticked yet.
         acted: this client has sent an action (so it only waits for the others).
+        end_detail: the ``detail`` of the world's ``episode_ended`` event (``"lift_door closed"``).
     """
 
     name: str = ""
@@ -91,6 +92,7 @@ class ClientModel:
     study: Any = None
     waiting_start: bool = False
     acted: bool = False
+    end_detail: str = ""
 
     def apply(self, msg: protocol.ServerMessage) -> None:
         """Fold one server message into the model."""
@@ -109,6 +111,9 @@ class ClientModel:
                 self.waiting_start = False
             if msg.quest is not None:
                 self.quest = msg.quest
+            for ev in msg.events:
+                if isinstance(ev, Mapping) and ev.get("type") == "episode_ended":
+                    self.end_detail = str(ev.get("detail") or "")
             self.log.extend(f"* {m}" for m in msg.messages)
         elif isinstance(msg, protocol.Chat):
             if msg.kind == "say":
@@ -172,16 +177,15 @@ def render_map(
             grid[y][x] = ch
 
     for obj in objects:
-        glyph = obj.get("glyph") or _OBJECT_GLYPHS.get((str(obj.get("kind")), str(obj.get("state"))))
+        glyph = object_glyph(obj)
         if not glyph:
             continue
         for cell in obj.get("cells") or ([obj["pos"]] if "pos" in obj else []):
-            put(cell, str(glyph)[0])
+            put(cell, glyph)
     for ent in entities:
         if ent.get("id") == you:
             continue
-        glyph = ent.get("glyph") or ("N" if ent.get("role") == "npc" else "P")
-        put(ent.get("pos"), str(glyph)[0])
+        put(ent.get("pos"), entity_glyph(ent))
     for ent in entities:
         if ent.get("id") == you:
             put(ent.get("pos"), "@")
@@ -264,14 +268,35 @@ def _fit(line: str, width: int) -> str:
     return line[:width].ljust(width)
 
 
-def render_screen(model: ClientModel, width: int, height: int, *, prompt: str | None = None) -> list[str]:
+def _wrap(lines: Iterable[str], width: int) -> list[str]:
+    """Each line wrapped to ``width`` (continuations indented two spaces); blank lines kept."""
+    import textwrap
+
+    out: list[str] = []
+    for line in lines:
+        out.extend(textwrap.wrap(line, max(8, width), subsequent_indent="  ", drop_whitespace=True) or [""])
+    return out
+
+
+#: The side panel goes below the map when fewer columns than this are left beside it.
+_MIN_SIDE: Final = 24
+
+
+def render_screen(
+    model: ClientModel, width: int, height: int, *, prompt: str | None = None, banner: str | None = None
+) -> list[str]:
     """The whole client screen: map and side panel, message log, status line.
+
+    Every text (the quest, timers, the log) is wrapped to the columns it has, never cut;
+    the side panel sits beside the map, or below it when the terminal is too narrow.
 
     Args:
         model: the client's view.
         width: columns available.
         height: rows available.
         prompt: a line being typed (talk mode), shown above the status line.
+        banner: a line shown above the status line in place of the start line
+            (``Episode over ...`` on the final frame).
 
     Returns:
         Exactly ``height`` strings of exactly ``width`` characters.
@@ -289,28 +314,35 @@ def render_screen(model: ClientModel, width: int, height: int, *, prompt: str | 
         side.extend(timers_text(state.objects, model.tick_hz))
         side.append("")
         for e in state.entities:
-            mark = "@" if e.get("id") == model.you else str(e.get("glyph") or "?")[:1]
+            mark = "@" if e.get("id") == model.you else entity_glyph(e)
             side.append(f"{mark} {e.get('name') or e.get('id')} ({e.get('role', '?')})")
-    top = []
-    for i in range(max(len(grid), len(side))):
-        left = grid[i] if i < len(grid) else ""
-        right = side[i] if i < len(side) else ""
-        top.append(left.ljust(map_w) + "  " + right)
+    side_w = width - map_w - 2
+    if side_w >= _MIN_SIDE:
+        side = _wrap(side, side_w)
+        top = []
+        for i in range(max(len(grid), len(side))):
+            left = grid[i] if i < len(grid) else ""
+            right = side[i] if i < len(side) else ""
+            top.append(left.ljust(map_w) + "  " + right)
+    else:
+        top = [*grid, *_wrap(side, width)]
     status = f"{model.name} | {model.scenario} {model.instance or ''} | {model.status} | ? help  q quit"
-    start = start_line(model)
-    reserved = 1 + (1 if prompt is not None else 0) + (1 if start is not None else 0)
+    start = banner if banner is not None else start_line(model)
+    bottom = []
+    if start is not None:
+        bottom += _wrap([(">>> " + start) if banner is None else start], width)
+    if prompt is not None:
+        bottom += _wrap(["say> " + prompt], width)[-1:]
+    bottom.append(status)
+    reserved = len(bottom)
     log_rows = max(0, height - reserved - len(top) - 1)
     top = top[: height - reserved]
     lines = [_fit(t, width) for t in top]
     if log_rows > 0:
         lines.append("-" * width)
-        recent = list(model.log)[-log_rows + 1 :] if log_rows > 1 else []
+        recent = _wrap(list(model.log)[-log_rows:], width)[-(log_rows - 1) :] if log_rows > 1 else []
         lines.extend(_fit(m, width) for m in recent)
     while len(lines) < height - reserved:
         lines.append(" " * width)
-    if start is not None:
-        lines.append(_fit(">>> " + start, width))
-    if prompt is not None:
-        lines.append(_fit("say> " + prompt, width))
-    lines.append(_fit(status, width))
-    return lines[:height]
+    lines.extend(_fit(b, width) for b in bottom)
+    return lines[-height:] if len(lines) > height else lines

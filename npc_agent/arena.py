@@ -39,7 +39,15 @@ from npc_agent.progress import ProgressLine
 from npc_agent.registry import register_plans
 from npc_agent.tracking import score_track
 
-__all__ = ["ArenaConfig", "BACKENDS", "episode_seed", "play_arena_episode", "prepare_plans", "run_arena"]
+__all__ = [
+    "ArenaConfig",
+    "BACKENDS",
+    "episode_seed",
+    "play_arena_episode",
+    "prepare_plans",
+    "ray_init_options",
+    "run_arena",
+]
 
 BACKENDS = ("local", "ray")
 
@@ -255,13 +263,27 @@ def _run_task(task: tuple[str, int, int]) -> dict[str, Any]:
     )
 
 
+def ray_init_options(workers: int, environ: Mapping[str, str]) -> dict[str, Any]:
+    """The arguments of ``ray.init`` for the arena's Ray backend.
+
+    With ``RAY_ADDRESS`` set (``auto``, ``ray://HOST:10001`` or a GCS ``HOST:PORT``) the
+    arena joins that cluster and uses the CPUs it has: Ray refuses ``num_cpus`` (and a
+    dashboard) when connecting to an existing cluster. Without it, a local cluster of
+    ``workers`` CPUs is started for the run.
+    """
+    address = (environ.get("RAY_ADDRESS") or "").strip()
+    if address:
+        return {"address": address, "log_to_driver": False}
+    return {"num_cpus": workers, "include_dashboard": False, "log_to_driver": False}
+
+
 def _run_ray(tasks: list[tuple[str, int, int]], state: tuple, workers: int, tick: Callable[[], None]) -> list[dict]:
     try:
         import ray
     except ImportError:
         raise ValueError("--backend ray: ray is not installed (pip install 'comity[ray]')") from None
     if not ray.is_initialized():
-        ray.init(address=os.environ.get("RAY_ADDRESS"), num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        ray.init(**ray_init_options(workers, os.environ))
     state_ref = ray.put(state)
 
     @ray.remote

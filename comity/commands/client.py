@@ -77,8 +77,11 @@ def run_client(
 
 def run(args: argparse.Namespace) -> int:
     """Run ``comity client``. Returns 0, 1 if the connection was lost, 2 on bad input."""
-    if not args.url.startswith(("ws://", "wss://")):
-        print(f"comity client: error: {args.url!r} is not a ws:// or wss:// URL", file=sys.stderr)
+    from human_client.connection import url_problem
+
+    problem = url_problem(args.url)
+    if problem is not None:
+        print(f"comity client: error: {problem}", file=sys.stderr)
         return 2
     name = (args.name if args.name is not None else _default_name()).strip()
     if not name or len(name) > 32 or not name.isprintable():

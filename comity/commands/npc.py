@@ -51,8 +51,11 @@ def run(args: argparse.Namespace) -> int:
     from npc_agent.remote import RemoteNPC
     from planner.errors import PlannerError
 
-    if not args.url.startswith(("ws://", "wss://")):
-        return _error(f"{args.url!r} is not a ws:// or wss:// URL")
+    from human_client.connection import url_problem
+
+    problem = url_problem(args.url)
+    if problem is not None:
+        return _error(problem)
     if args.policy not in KINDS:
         return _error(f"--policy: unknown controller {args.policy!r} (one of: {', '.join(KINDS)})")
     try:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -181,6 +182,25 @@ class _Adapter:
         return self.inner.act(world, self.rng)
 
 
+def check_server_numbers(
+    port: int, tick_hz: float | None, grace: float = 30.0, max_ticks: int = 100_000
+) -> None:
+    """Check the server's numeric options.
+
+    Raises:
+        ValueError: naming the option, if the port is outside 0-65535, the tick rate is not a
+            positive finite number, the grace period is negative or the tick cap below 1.
+    """
+    if not 0 <= port <= 65535:
+        raise ValueError(f"--port {port}: out of range (0-65535; 0 picks a free port)")
+    if tick_hz is not None and not (math.isfinite(tick_hz) and tick_hz > 0):
+        raise ValueError(f"--tick-hz {tick_hz:g}: must be a positive number of ticks a second")
+    if not (math.isfinite(grace) and grace >= 0):
+        raise ValueError(f"--grace {grace:g}: must be zero or more seconds")
+    if max_ticks < 1:
+        raise ValueError(f"--max-ticks {max_ticks}: must be at least 1")
+
+
 def _instruments(names: str) -> list[Any]:
     from game_server.questionnaires import load_instrument
 
@@ -218,6 +238,7 @@ def build_server(
     from game_server.world import World
     from scenarios.loader import load_scenario
 
+    check_server_numbers(port, tick_hz, grace, max_ticks)
     sc = load_scenario(scenario, overrides or {})
     if sc.world is None:
         raise ValueError(f"scenario {sc.name!r} has no map/world section: it cannot be played")
@@ -265,6 +286,7 @@ def _run_study(args: argparse.Namespace) -> int:
     from scenarios.errors import ScenarioError
 
     try:
+        check_server_numbers(args.port, args.tick_hz, args.grace, args.max_ticks)
         server = build_study_server(
             args.study,
             controller_factories,
