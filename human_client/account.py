@@ -20,8 +20,8 @@ __all__ = ["end_reason_text", "episode_account"]
 def end_reason_text(reason: Any, detail: str = "", seconds: float | None = None) -> str:
     """Why an episode ended, in words (from the world's ``reason`` and the event's ``detail``)."""
     if reason == "end_condition":
-        what = detail.replace("_", " ").strip() or "its end condition held"
-        return f"the episode ends when this happens: {what}"
+        what = detail.replace("_", " ").strip()
+        return f"{what} (the scenario ends when that happens)" if what else "the scenario's end condition held"
     if reason == "goals":
         return "everyone reached their goal"
     if reason == "deadlock":
@@ -74,8 +74,7 @@ def episode_account(model: ClientModel, width: int = 80) -> list[str]:
         para("What you were asked", quest_text(model.quest if model.quest is not None else (mine or {}).get("goal")))
     if isinstance(mine, Mapping) and "goal_reached" in mine:
         if mine["goal_reached"]:
-            at = mine.get("tick_reached")
-            happened = "You made it" + (f" ({_secs(at, hz)} in)." if at is not None else ".")
+            happened = "You made it."
         else:
             happened = "You did not make it."
         m = measures.get(model.you) or {}

@@ -47,11 +47,10 @@ def _error(msg: str) -> int:
 def run(args: argparse.Namespace) -> int:
     """Run ``comity npc``. Returns 0 when the episode ended, 1 if the connection closed first, 2 on bad input."""
     from comity.commands._scenario_args import ScenarioArgumentError, load_scenario_args
+    from human_client.connection import url_problem
     from npc_agent.controller import KINDS, PlanOptions, controller_factory
     from npc_agent.remote import RemoteNPC
     from planner.errors import PlannerError
-
-    from human_client.connection import url_problem
 
     problem = url_problem(args.url)
     if problem is not None:

@@ -182,9 +182,7 @@ class _Adapter:
         return self.inner.act(world, self.rng)
 
 
-def check_server_numbers(
-    port: int, tick_hz: float | None, grace: float = 30.0, max_ticks: int = 100_000
-) -> None:
+def check_server_numbers(port: int, tick_hz: float | None, grace: float = 30.0, max_ticks: int = 100_000) -> None:
     """Check the server's numeric options.
 
     Raises:

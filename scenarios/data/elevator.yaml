@@ -123,6 +123,7 @@ world:
       initial: open
       blocking: [closed]
       timers: [{in: open, on: door_closes, to: closed}]
+      timer_visible: true       # people see the countdown, as on the bridge and in the queue
   end: [{object: lift_door, state: closed}]
   intentions:
     intent: {prior: {exit: "${p_exit}", stay: "${1 - p_exit}"}}

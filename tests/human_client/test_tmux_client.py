@@ -1,9 +1,13 @@
-"""The curses client driven in a real terminal (tmux): the avatar moves and the
-questionnaire is answered (the server logs the answers)."""
+"""The curses client driven in a real terminal (tmux): the avatar moves, the door's
+countdown shows, the last frame and an account of the episode come before the
+questionnaire (the server logs the answers); the screen uses the terminal's real
+width; the help's legend names the glyphs the map draws; q leaves a connection
+that never opens."""
 
 from __future__ import annotations
 
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -43,25 +47,37 @@ def _at(lines: list[str]) -> tuple[int, int] | None:
     return None
 
 
-def test_the_client_moves_the_avatar_and_answers_the_questionnaire_in_a_terminal(tmp_path: Path) -> None:
+def _start(tmp_path: Path, **kw):
     from comity.commands.play import LocalServer
     from comity.commands.serve import build_server
 
-    server = build_server(
-        port=0,
-        log_dir=str(tmp_path),
-        tick_hz=20,
-        max_ticks=70,  # 3.5 s at 20 Hz after the client joins; the door stays open longer
-        questionnaire_timeout_s=TIMEOUT,
-        overrides={"door_time": "25 s"},
-    )
+    server = build_server(port=0, log_dir=str(tmp_path), questionnaire_timeout_s=TIMEOUT, **kw)
     local = LocalServer(server)
-    port = local.start()
+    return local, local.start()
+
+
+def _client(session: str, url: str, cols: int, rows: int) -> None:
+    cmd = f"{sys.executable} -m comity client {url} --name tmuxer; echo CLIENT-EXITED $?; sleep 30"
+    _tmux("new-session", "-d", "-s", session, "-x", str(cols), "-y", str(rows), cmd)
+
+
+def _kill(session: str) -> None:
+    subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
+
+
+def _has(text: str):
+    return lambda lines: any(text in x for x in lines)
+
+
+def test_in_80x24_the_avatar_moves_the_door_counts_down_and_the_end_is_accounted_for(tmp_path: Path) -> None:
+    # 10 ticks a second: the door (10 s of world time at the elevator's 4 Hz) closes after 4 s
+    local, port = _start(tmp_path, tick_hz=10, overrides={"door_time": "10 s"})
     session = f"comity-test-{port}"
-    cmd = f"{sys.executable} -m comity client ws://127.0.0.1:{port} --name tmuxer"
-    _tmux("new-session", "-d", "-s", session, "-x", "100", "-y", "30", cmd)
+    _client(session, f"ws://127.0.0.1:{port}", 80, 24)
     try:
-        lines = _wait_for(session, lambda s: _at(s) is not None and any("joined" in x for x in s), "the map")
+        lines = _wait_for(session, lambda s: _at(s) is not None and _has("joined")(s), "the map")
+        assert all(len(x) <= 80 for x in lines)
+        _wait_for(session, _has("lift_door: open ("), "the door's countdown")
         start = _at(lines)
         moved = None
         for key in ("Left", "Right", "Up", "Down", "a", "d"):
@@ -75,16 +91,69 @@ def test_the_client_moves_the_avatar_and_answers_the_questionnaire_in_a_terminal
             if moved:
                 break
         assert moved is not None and moved != start, "the avatar never moved"
-        _wait_for(session, lambda s: any("Question 1 of" in x for x in s), "the questionnaire")
+        final = _wait_for(session, _has("Episode over:"), "the final frame")
+        assert _has("lift door closed")(final), final
+        assert _has("lift_door: closed")(final) and any("####+####" in x for x in final), "the door is not shown shut"
+        _tmux("send-keys", "-t", session, "Enter")
+        account = _wait_for(session, _has("Why it ended"), "the account of the episode")
+        for part in ("What you were asked", "What happened", "What the NPC did", "Robot", "lift door closed"):
+            assert _has(part)(account), (part, account)
+        _tmux("send-keys", "-t", session, "Enter")
         for i in range(5):
-            _wait_for(session, lambda s, i=i: any(f"Question {i + 1} of" in x for x in s), f"question {i + 1}")
+            _wait_for(session, _has(f"Question {i + 1} of"), f"question {i + 1}")
             _tmux("send-keys", "-t", session, "4", "Enter")
-        _wait_for(session, lambda s: any("Thank you" in x for x in s), "the thank-you screen")
+        _wait_for(session, _has("Thank you"), "the thank-you screen")
         _tmux("send-keys", "-t", session, "q")
+        _wait_for(session, _has("CLIENT-EXITED 0"), "the client to exit")
     finally:
-        subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True)
+        _kill(session)
         local.stop()
     (log_path,) = tmp_path.glob("*.jsonl")
     log = read_log(log_path)
     assert [a["value"] for a in log.answers] == [4] * 5
     assert log.footer is not None and log.footer["reason"] == "answered"
+
+
+def test_a_wide_terminal_shows_the_whole_quest_and_the_legend_names_what_the_map_draws(tmp_path: Path) -> None:
+    local, port = _start(
+        tmp_path, scenario="narrow_bridge", tick_hz=1, overrides={"p_cross": "0"}, start_on_action=True
+    )
+    session = f"comity-test-{port}"
+    _client(session, f"ws://127.0.0.1:{port}", 120, 30)
+    try:
+        quest = "Cross to the west bank before the gate closes; let the robot cross first"
+        lines = _wait_for(session, _has("joined"), "the map")
+        lines = _wait_for(session, _has(quest), "the whole quest on one line")
+        assert max(len(x.rstrip()) for x in lines) > 80
+        _tmux("send-keys", "-t", session, "?")
+        legend = _wait_for(session, _has("On the map"), "the help")
+        text = "\n".join(legend)
+        for glyph, what in (("@", "you"), ("R", "Robot (the NPC)"), ("~", "water"), ("=", "bridge"), ("#", "wall")):
+            assert f"  {glyph}  {what}" in text, (glyph, text)
+        assert "'  gate: gate open" in text
+        assert "N the NPC" not in text and "+ door" not in text
+        _tmux("send-keys", "-t", session, "x")
+        _wait_for(session, _has(quest), "the map again")
+        _tmux("send-keys", "-t", session, "q")
+        _wait_for(session, _has("CLIENT-EXITED 0"), "the client to exit")
+    finally:
+        _kill(session)
+        local.stop()
+
+
+def test_q_leaves_a_connection_that_never_opens(tmp_path: Path) -> None:
+    silent = socket.socket()  # accepts TCP connections but never answers the websocket handshake
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(8)
+    port = silent.getsockname()[1]
+    session = f"comity-test-silent-{port}"
+    _client(session, f"ws://127.0.0.1:{port}", 80, 24)
+    try:
+        _wait_for(session, _has("connecting"), "the connecting screen")
+        sent = time.monotonic()
+        _tmux("send-keys", "-t", session, "q")
+        _wait_for(session, _has("CLIENT-EXITED 0"), "the client to exit")
+        assert time.monotonic() - sent < 3.0  # not the 5 s handshake timeout times three tries
+    finally:
+        _kill(session)
+        silent.close()
