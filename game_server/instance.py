@@ -23,12 +23,13 @@ Rules of this module:
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import dataclasses
 import enum
 import logging
 import secrets
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, Final
 
 from game_server import protocol
@@ -118,6 +119,11 @@ class Instance:
         self.factories = factories
         self.phase = Phase.WAITING
         self.stats = TickStats()
+        #: ``watch(instance, event, detail)`` hears seat changes (``seat``), phase changes
+        #: (``phase``) and the outcome (``ended``); ``comity serve`` prints them. Never raises into the tick.
+        self.watch: Callable[[Instance, str, dict[str, Any]], None] | None = None
+        #: seat -> the controller its client said drives it (``hello.controller``)
+        self.client_controllers: dict[str, str] = {}
         self.observers: list[Member] = []
         self.seats: dict[str, Seat] = {}
         self.log: SessionLog | None = None
@@ -225,19 +231,22 @@ class Instance:
                 ent["name"] = seat.name
         return snap
 
-    def take_seat(self, seat: Seat, member: Member, name: str) -> str:
+    def take_seat(self, seat: Seat, member: Member, name: str, controller: str | None = None) -> str:
         """Give ``seat`` to a newly connected client.
 
         Args:
             seat: a seat from :meth:`free_seat`.
             member: the connection.
             name: the display name.
+            controller: what drives the client, as its ``hello`` says (logged with the seat).
 
         Returns:
             The seat's new token.
         """
         seat.member = member
         seat.name = name
+        if controller is not None:
+            self.client_controllers[seat.agent_id] = controller
         seat.token = secrets.token_urlsafe(18)
         seat.participant = "P-" + secrets.token_hex(4)
         seat.held_until = None
@@ -283,7 +292,13 @@ class Instance:
             elif self.factories.get("scripted") is not None:
                 seat.controller = self.factories["scripted"](self.world, seat.agent_id, self.seed)
 
+    def _tell(self, event: str, **detail: Any) -> None:
+        if self.watch is not None:
+            with contextlib.suppress(Exception):  # an onlooker never breaks an episode
+                self.watch(self, event, detail)
+
     def _seat_changed(self, seat: Seat, what: str) -> None:
+        self._tell("seat", seat=seat.agent_id, what=what, name=seat.name, kind=seat.kind.value)
         if self.log is not None and not self.log.closed:
             self.log.write(
                 {
@@ -292,7 +307,7 @@ class Instance:
                     "seat": seat.agent_id,
                     "event": what,
                     "participant": seat.participant,
-                    "controller": "client" if seat.member else ("local" if seat.controller else "none"),
+                    "controller": self._controller_of(seat),
                 }
             )
 
@@ -358,6 +373,7 @@ class Instance:
         if new is None:
             raise PhaseError(f"instance {self.id}: event {event!r} is illegal in phase {self.phase.name}")
         self.phase = new
+        self._tell("phase", step=event, phase=new.name.lower())
         return new
 
     def _maybe_start(self) -> None:
@@ -369,6 +385,24 @@ class Instance:
             self._go("start")
             self._open_log()
             self._started.set()
+
+    def _controller_of(self, s: Seat) -> str:
+        """``client`` (``client:KIND`` when the client said what drives it), ``local`` or ``none``."""
+        if s.member:
+            kind = self.client_controllers.get(s.agent_id)
+            return f"client:{kind}" if kind else "client"
+        return "local" if s.controller else "none"
+
+    def _conditions(self) -> dict[str, Any]:
+        """The logged conditions; a remote NPC's own controller kind replaces the bare ``remote``."""
+        cond = dict(self.config.conditions)
+        npc_seats = [s for s in self.seats.values() if s.role == "npc" and s.member is not None]
+        kinds = [self.client_controllers[s.agent_id] for s in npc_seats if s.agent_id in self.client_controllers]
+        if kinds:
+            cond["npc_client"] = kinds[0]
+            if cond.get("npc") == "remote":
+                cond["npc"] = f"remote:{kinds[0]}"
+        return cond
 
     def _open_log(self) -> None:
         if self.config.log_dir is None:
@@ -382,14 +416,14 @@ class Instance:
             seed=self.seed,
             instance=self.id,
             tick_hz=self.config.tick_hz,
-            conditions=dict(self.config.conditions),
+            conditions=self._conditions(),
             versions=dict(software_versions()),
             seats={
                 s.agent_id: {
                     "role": s.role,
                     "kind": s.kind.value,
                     "participant": s.participant,
-                    "controller": "client" if s.member else ("local" if s.controller else "none"),
+                    "controller": self._controller_of(s),
                 }
                 for s in self.seats.values()
             },
@@ -617,6 +651,7 @@ class Instance:
         self._go("end")
         self._ended_at = time.monotonic()
         self._take_outcome()
+        self._tell("ended", outcome=self.outcome, metrics=self.metrics)
         for seat in self.seats.values():
             if seat.member is not None:
                 questions = self.config.questionnaire if seat.kind != SeatKind.REMOTE else ()

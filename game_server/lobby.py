@@ -56,6 +56,8 @@ class Lobby:
         #: instances forgotten by :meth:`prune`, by the phase they ended in (always ``closed``)
         self.retired_count = 0
         self._counter = itertools.count(1)
+        #: passed to every new instance as :attr:`Instance.watch` (``comity serve``'s console)
+        self.watch: Callable[[Instance, str, dict[str, Any]], None] | None = None
 
     def new_instance(self, participant: str | None = None) -> Instance:
         """Open a new instance (its tick task starts at once and waits for its seats).
@@ -70,6 +72,7 @@ class Lobby:
         if self.study is not None:
             config, make_world, factories, seed = self.study.setup(participant)
         inst = Instance(f"i{n}", make_world(seed), seed, config, factories)
+        inst.watch = self.watch
         self.instances[inst.id] = inst
         inst.start_task()
         return inst
@@ -117,7 +120,7 @@ class Lobby:
         for inst in candidates:
             seat = inst.free_seat(hello.role)
             if seat is not None:
-                return inst, seat, inst.take_seat(seat, member, hello.name)
+                return inst, seat, inst.take_seat(seat, member, hello.name, hello.controller)
         if target is not None or hello.role == "npc":
             where = f"instance {target.id}" if target else "any instance"
             raise JoinError("no_seat", f"field 'role': no free {hello.role} seat in {where}", "role")

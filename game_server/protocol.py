@@ -98,6 +98,8 @@ class Hello:
     token: str | None = None
     role: Role = "player"
     instance: str | None = None
+    #: what drives the client (``comity npc`` sends its controller kind); the session log records it
+    controller: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -319,7 +321,9 @@ def parse_client(text: str | bytes) -> ClientMessage:
     obj = validate(_decode(text), direction="client")
     kind = obj["type"]
     if kind == "hello":
-        return Hello(obj["name"], obj.get("token"), obj.get("role", "player"), obj.get("instance"))
+        return Hello(
+            obj["name"], obj.get("token"), obj.get("role", "player"), obj.get("instance"), obj.get("controller")
+        )
     if kind == "act":
         return Act(obj["action"])
     if kind == "say":

@@ -36,6 +36,10 @@ from game_server.world import World
 __all__ = ["RemoteNPC", "ShadowWorld"]
 
 
+class _NoSeat(Exception):
+    """The server has no free NPC seat yet (its ``no_seat`` error before a welcome)."""
+
+
 class ShadowWorld:
     """A World kept in step with the server's ``state`` frames.
 
@@ -103,12 +107,34 @@ class RemoteNPC:
         name: the display name in ``hello``.
         seed: seed of the shadow world's observation noise and the controller's generator.
         timeout: seconds to wait for the welcome.
+        kind: the controller's kind (``pogsmdp`` ...), sent in ``hello`` so the session log
+            records which controller drove the NPC.
+        seat_wait_s: while the server has no free NPC seat (no person has joined yet),
+            ask again every ``retry_s`` for this long (``None``: until a seat comes);
+            0 fails at once.
+        retry_s: seconds between asks for a seat.
+        on_wait: called once with the server's message when the NPC starts waiting.
     """
 
     def __init__(
-        self, url: str, scenario: Any, controller: Any, *, name: str = "NPC", seed: int = 0, timeout: float = 10.0
+        self,
+        url: str,
+        scenario: Any,
+        controller: Any,
+        *,
+        name: str = "NPC",
+        seed: int = 0,
+        timeout: float = 10.0,
+        kind: str | None = None,
+        seat_wait_s: float | None = None,
+        retry_s: float = 1.0,
+        on_wait: Any = None,
     ) -> None:
         self.url = url
+        self.kind = kind
+        self.seat_wait_s = seat_wait_s
+        self.retry_s = retry_s
+        self.on_wait = on_wait
         self.scenario = scenario
         self.controller = controller
         self.name = name
@@ -123,7 +149,7 @@ class RemoteNPC:
         self.ended_tick: int | None = None
 
     async def run(self) -> protocol.EpisodeEnd | None:
-        """Connect, play until ``episode_end``, say bye.
+        """Connect (waiting for a free NPC seat), play until ``episode_end``, say bye.
 
         Returns:
             The ``episode_end`` message, or ``None`` if the connection closed first
@@ -132,20 +158,37 @@ class RemoteNPC:
             the socket before its ``episode_end`` frame goes out).
 
         Raises:
-            ValueError: if the server refuses the NPC (an ``error`` before the welcome)
-                or runs another scenario.
+            ValueError: if the server refuses the NPC (an ``error`` before the welcome; for
+                ``no_seat`` only once ``seat_wait_s`` has passed) or runs another scenario.
             OSError, websockets.exceptions.InvalidHandshake: if the server cannot be reached.
         """
+        loop = asyncio.get_running_loop()
+        start = loop.time()
+        told = False
+        while True:
+            try:
+                return await self._play()
+            except _NoSeat as exc:
+                if self.seat_wait_s is not None and loop.time() - start >= self.seat_wait_s:
+                    raise ValueError(f"the server refused the NPC: no_seat: {exc}") from None
+                if not told and self.on_wait is not None:
+                    self.on_wait(str(exc))
+                told = True
+                await asyncio.sleep(self.retry_s)
+
+    async def _play(self) -> protocol.EpisodeEnd | None:
         from websockets.asyncio.client import connect
         from websockets.exceptions import ConnectionClosed
 
         rng = np.random.default_rng([self.seed, 7])
         async with connect(self.url, open_timeout=self.timeout, compression=None) as ws:
-            await ws.send(protocol.encode(protocol.Hello(self.name, None, "npc", None)))
+            await ws.send(protocol.encode(protocol.Hello(self.name, None, "npc", None, self.kind)))
             shadow: ShadowWorld | None = None
             try:
                 async for frame in ws:
                     msg = protocol.parse_server(frame)
+                    if isinstance(msg, protocol.Error) and self.welcome is None and msg.code == "no_seat":
+                        raise _NoSeat(msg.message)
                     if isinstance(msg, protocol.Error) and self.welcome is None:
                         raise ValueError(f"the server refused the NPC: {msg.code}: {msg.message}")
                     if isinstance(msg, protocol.Welcome):

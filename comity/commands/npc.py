@@ -38,6 +38,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--solver", default="perseus", metavar="NAME", help="solver (default perseus)")
     parser.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="solver seconds (default 30)")
     parser.add_argument("--json", action="store_true", help="print the outcome and decisions as JSON")
+    parser.add_argument(
+        "--wait",
+        type=float,
+        default=None,
+        metavar="S",
+        help="how long to wait for a free NPC seat (a person joining) before giving up (default: until one comes)",
+    )
 
 
 def _error(msg: str) -> int:
@@ -70,7 +77,20 @@ def run(args: argparse.Namespace) -> int:
     npc_seat = next((s for s, seat in sc.world.seats.items() if seat.role == "npc"), None)
     if npc_seat is None:
         return _error(f"scenario {sc.name!r} has no NPC seat")
-    client = RemoteNPC(args.url, sc, make(npc_seat), name=args.name, seed=args.seed)
+
+    def waiting(why: str) -> None:
+        print(f"comity npc: waiting for a seat ({why}); it comes when a person joins", file=sys.stderr)
+
+    client = RemoteNPC(
+        args.url,
+        sc,
+        make(npc_seat),
+        name=args.name,
+        seed=args.seed,
+        kind=args.policy,
+        seat_wait_s=args.wait,
+        on_wait=waiting,
+    )
     print(f"comity npc: connecting to {args.url} as the {args.policy} NPC", file=sys.stderr)
     try:
         end = client.run_sync()

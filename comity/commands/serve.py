@@ -37,10 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tick-hz", type=float, default=None, help="ticks a second (default: the scenario's)")
     parser.add_argument(
         "--npc",
-        default="scripted",
-        help="who drives the NPC seat: a controller kind from npc_agent, 'scripted', or 'remote' "
-        "(wait for an NPC to connect with role npc) (default scripted)",
+        default="pogsmdp",
+        help="who drives the NPC seat: pogsmdp (default, as in comity play; compiled and solved on first "
+        "use, then cached), pomdp, mdp, reactive, scripted, or remote (wait for `comity npc` to connect)",
     )
+    parser.add_argument("--quiet", action="store_true", help="do not print joins, episodes and outcomes")
     parser.add_argument(
         "--seats",
         default="",
@@ -304,6 +305,11 @@ def _run_study(args: argparse.Namespace) -> int:
     def ready(srv: Any) -> None:
         print(f"{msg} on ws://{args.host}:{srv.port}", file=sys.stderr)
 
+    if not args.quiet:
+        from comity.commands._serve_console import ServeConsole
+
+        server.lobby.watch = ServeConsole()
+
     try:
         asyncio.run(run_server(server, ready=ready))
     except OSError as exc:
@@ -346,7 +352,15 @@ def run(args: argparse.Namespace) -> int:
         return _error(str(exc))
 
     def ready(srv: Any) -> None:
-        print(f"comity serve: listening on ws://{args.host}:{srv.port} (scenario {args.scenario})", file=sys.stderr)
+        print(
+            f"comity serve: listening on ws://{args.host}:{srv.port} (scenario {args.scenario}, NPC {args.npc})",
+            file=sys.stderr,
+        )
+
+    if not args.quiet:
+        from comity.commands._serve_console import ServeConsole
+
+        server.lobby.watch = ServeConsole()
 
     try:
         asyncio.run(run_server(server, ready=ready))

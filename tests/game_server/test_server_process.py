@@ -21,10 +21,10 @@ from game_server.session_log import read_log
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _serve(log_dir: Path) -> tuple[subprocess.Popen, int]:
+def _serve(log_dir: Path, door_time: str = "25 s", *extra: str) -> tuple[subprocess.Popen, int]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "comity", "serve", "--port", "0", "--tick-hz", "50", "--log-dir", str(log_dir)]
-        + ["--set", "door_time=25 s"],
+        + ["--set", f"door_time={door_time}", "--npc", "scripted", *extra],
         cwd=ROOT,
         stderr=subprocess.PIPE,
         text=True,
@@ -90,3 +90,28 @@ def test_sigterm_or_sigint_writes_the_footer_and_closes_clients_with_1001(tmp_pa
     (log_path,) = tmp_path.glob("*.jsonl")
     log = read_log(log_path)
     assert not log.truncated and log.footer is not None and log.footer["reason"] == "shutdown"
+
+
+def test_the_console_shows_joins_episodes_and_their_outcomes(tmp_path: Path) -> None:
+    proc, port = _serve(tmp_path, "2 s", "--questionnaire", "")
+    assert proc.stderr is not None
+    try:
+
+        async def main() -> None:
+            async with connect(f"ws://127.0.0.1:{port}") as ws:
+                await send(ws, type="hello", name="ann")
+                await recv_until(ws, lambda m: m["type"] == "episode_end")
+
+        run(main())
+        lines = []
+        for line in proc.stderr:
+            lines.append(line)
+            if "episode over" in line:
+                break
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(TIMEOUT)
+    text = "".join(lines)
+    assert "i1: ann joined as player_0 (human)" in text
+    assert "i1: episode started" in text
+    assert re.search(r"i1: episode over after [0-9.]+ s \(.+\): Robot \(npc\) (reached its goal|did not); ann", text)

@@ -152,3 +152,38 @@ def test_comity_arena_bad_input_is_a_located_error(capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("comity arena: error:") and message in err
     assert "Traceback" not in err
+
+
+def test_ray_joins_an_existing_cluster_from_ray_address_without_sizing_it():
+    from npc_agent.arena import ray_init_options
+
+    assert ray_init_options(3, {}) == {"num_cpus": 3, "include_dashboard": False, "log_to_driver": False}
+    joined = ray_init_options(3, {"RAY_ADDRESS": "127.0.0.1:6379"})
+    assert joined == {"address": "127.0.0.1:6379", "log_to_driver": False}  # Ray refuses num_cpus here
+
+
+def test_comity_arena_on_an_existing_ray_cluster_gives_the_local_records(tmp_path, capsys):
+    """A cluster started here; ``comity arena --backend ray`` in another process joins it through RAY_ADDRESS."""
+    import os
+    import subprocess
+    import sys
+
+    ray = pytest.importorskip("ray")
+    argv = ["arena", "--npc", "reactive", "--episodes", "4", "--seed", "3", "--json", "--quiet"]
+    assert main(argv) == 0
+    local = json.loads(capsys.readouterr().out)["records"]
+    ctx = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        env = dict(os.environ, RAY_ADDRESS=ctx.address_info["gcs_address"])
+        out = subprocess.run(
+            [sys.executable, "-m", "comity", *argv, "--backend", "ray", "--workers", "2"],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=240,
+        )
+    finally:
+        ray.shutdown()
+    assert out.returncode == 0, out.stderr[-2000:]
+    remote = json.loads(out.stdout)["records"]
+    assert strip(remote) == strip(local)

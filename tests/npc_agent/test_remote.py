@@ -18,7 +18,7 @@ from npc_agent.remote import RemoteNPC
 TIMEOUT = float(os.environ.get("COMITY_TEST_TIMEOUT", "10"))
 
 
-async def serve_and(tmp_path, coro_factory, *, npc="remote"):
+async def serve_and(tmp_path, coro_factory, *, npc="remote", open_instance=True, pass_server=False):
     server = build_server(
         "elevator",
         port=0,
@@ -31,9 +31,13 @@ async def serve_and(tmp_path, coro_factory, *, npc="remote"):
         questionnaire_timeout_s=1.0,
     )
     await server.start()
-    server.lobby.new_instance()  # nobody human: open the instance the NPC joins (it waits for the NPC)
+
+    if open_instance:
+        server.lobby.new_instance()  # nobody human: open the instance the NPC joins (it waits for the NPC)
     try:
-        return await asyncio.wait_for(coro_factory(f"ws://127.0.0.1:{server.port}"), 6 * TIMEOUT)
+        url = f"ws://127.0.0.1:{server.port}"
+        coro = coro_factory(url, server) if pass_server else coro_factory(url)
+        return await asyncio.wait_for(coro, 6 * TIMEOUT)
     finally:
         await server.stop()
 
@@ -87,7 +91,50 @@ def test_comity_npc_process_takes_the_npc_seat(tmp_path, npc_cache):
     result = json.loads(out)
     assert result["ended_tick"] is not None
     (log,) = (tmp_path / "logs").glob("*.jsonl")
-    assert read_log(log).footer["outcome"]["agents"]["npc_0"]["goal_reached"]
+    contents = read_log(log)
+    assert contents.footer["outcome"]["agents"]["npc_0"]["goal_reached"]
+    # the log says which controller the remote NPC ran, not just "remote"
+    assert contents.header["seats"]["npc_0"]["controller"] == "client:reactive"
+    assert contents.header["conditions"]["npc"] == "remote:reactive"
+
+
+def test_comity_npc_started_before_anyone_joined_waits_for_a_seat(tmp_path, npc_cache):
+    opened = []
+
+    async def play(url, server):
+        env = {**os.environ, "COMITY_CACHE": str(npc_cache.root)}
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "comity", "npc", url, "--policy", "reactive", "--set", "noise=0.4", "--json",
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+        )  # fmt: skip
+        err = b""
+        while b"waiting for a seat" not in err:  # refused while no instance exists...
+            line = await asyncio.wait_for(proc.stderr.readline(), 6 * TIMEOUT)
+            assert line, err.decode()
+            err += line
+        server.lobby.new_instance()  # ...until one opens (as when a person joins)
+        opened.append(True)
+        out, rest = await proc.communicate()
+        return proc.returncode, out, err + rest
+
+    rc, out, err = asyncio.run(serve_and(tmp_path, play, open_instance=False, pass_server=True))
+    assert rc == 0, err.decode()
+    assert opened and json.loads(out)["ended_tick"] is not None
+
+
+def test_comity_npc_gives_up_waiting_after_wait_seconds(tmp_path, npc_cache, capsys):
+    async def play(url):
+        env = {**os.environ, "COMITY_CACHE": str(npc_cache.root)}
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "comity", "npc", url, "--policy", "reactive", "--set", "noise=0.4", "--wait", "1",
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+        )  # fmt: skip
+        out, err = await proc.communicate()
+        return proc.returncode, out, err
+
+    rc, _, err = asyncio.run(serve_and(tmp_path, play, open_instance=False))
+    assert rc == 2
+    assert "no_seat" in err.decode().splitlines()[-1] and "Traceback" not in err.decode()
 
 
 def test_comity_npc_bad_input_is_an_error_not_a_traceback(capsys):
