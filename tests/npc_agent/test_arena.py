@@ -172,9 +172,11 @@ def test_comity_arena_on_an_existing_ray_cluster_gives_the_local_records(tmp_pat
     argv = ["arena", "--npc", "reactive", "--episodes", "4", "--seed", "3", "--json", "--quiet"]
     assert main(argv) == 0
     local = json.loads(capsys.readouterr().out)["records"]
-    ctx = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    started = not ray.is_initialized()  # an earlier test's run may have started one in this process
+    if started:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        env = dict(os.environ, RAY_ADDRESS=ctx.address_info["gcs_address"])
+        env = dict(os.environ, RAY_ADDRESS=ray.get_runtime_context().gcs_address)
         out = subprocess.run(
             [sys.executable, "-m", "comity", *argv, "--backend", "ray", "--workers", "2"],
             capture_output=True,
@@ -183,7 +185,8 @@ def test_comity_arena_on_an_existing_ray_cluster_gives_the_local_records(tmp_pat
             timeout=240,
         )
     finally:
-        ray.shutdown()
+        if started:
+            ray.shutdown()
     assert out.returncode == 0, out.stderr[-2000:]
     remote = json.loads(out.stdout)["records"]
     assert strip(remote) == strip(local)
