@@ -93,24 +93,50 @@ def _plain(pb: Any, speed: float) -> int:
     return 0
 
 
+#: The replay's keys, on its help screen (``?``).
+REPLAY_KEYS = (
+    "Replay keys",
+    "  space        pause / play",
+    "  n or right   one tick line forward (pauses)",
+    "  p or left    one tick line back (pauses)",
+    "  + / -        faster / slower",
+    "  ?            this help (any key closes it)",
+    "  q or Esc     quit",
+)
+
+
 def _curses(pb: Any) -> int:  # pragma: no cover - needs a terminal (tested through tmux)
     import curses
+
+    from human_client.legend import legend_lines
 
     def main(screen: Any) -> int:
         curses.curs_set(0)
         screen.keypad(True)
         last = time.monotonic()
+        helping = False
         while True:
             h, w = screen.getmaxyx()
-            for y, line in enumerate(pb.screen(w - 1, h)):
+            if helping:
+                lines = [*REPLAY_KEYS, "", *legend_lines(pb.model())]
+                lines = [x[: w - 1].ljust(w - 1) for x in lines[:h]] + [" " * (w - 1)] * max(0, h - len(lines))
+            else:
+                lines = pb.screen(w - 1, h)
+            for y, line in enumerate(lines):
                 with contextlib.suppress(curses.error):  # the bottom-right cell cannot be written
                     screen.addstr(y, 0, line)
             screen.refresh()
             period = 1.0 / (pb.tick_hz * pb.speed)
-            screen.timeout(max(10, int(period * 1000)) if not pb.paused else -1)
+            screen.timeout(max(10, int(period * 1000)) if not (pb.paused or helping) else -1)
             key = screen.getch()
+            if helping:
+                helping = key == -1  # any key closes the help
+                continue
             if key in (ord("q"), 27):
                 return 0
+            if key == ord("?"):
+                helping = True
+                continue
             if key == ord(" "):
                 pb.paused = not pb.paused
             elif key in (curses.KEY_RIGHT, ord("n")):

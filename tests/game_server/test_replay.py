@@ -241,6 +241,14 @@ def test_the_terminal_replay_pauses_steps_and_quits_by_keys(server_log: Path) ->
         tmux("send-keys", "-t", session, "p")
         tmux("send-keys", "-t", session, "p")
         wait(session, lambda n: n == paused - 1, "two steps back")
+        tmux("send-keys", "-t", session, "?")
+        deadline = time.monotonic() + TIMEOUT
+        while "Replay keys" not in tmux("capture-pane", "-p", "-t", session) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        shown = tmux("capture-pane", "-p", "-t", session)
+        assert "Replay keys" in shown and "On the map" in shown and "  @  you" not in shown
+        tmux("send-keys", "-t", session, "x")  # any key closes the help, and playback shows again
+        wait(session, lambda n: n == paused - 1, "the replay after its help")
         tmux("send-keys", "-t", session, "q")
         deadline = time.monotonic() + TIMEOUT
         while time.monotonic() < deadline:

@@ -33,7 +33,7 @@ def test_arena_results_do_not_depend_on_the_worker_count(elevator_04, elevator_p
 
 
 def test_arena_results_are_the_same_on_ray(elevator_04, elevator_plans):
-    pytest.importorskip("ray")
+    pytest.importorskip("ray", reason="needs the ray extra: pip install -e '.[ray]'")
     local = run_arena(config(episodes=3), scenario=elevator_04, plans=elevator_plans, progress=False)
     ray_ = run_arena(
         config(episodes=3, backend="ray", workers=2), scenario=elevator_04, plans=elevator_plans, progress=False
@@ -168,7 +168,7 @@ def test_comity_arena_on_an_existing_ray_cluster_gives_the_local_records(tmp_pat
     import subprocess
     import sys
 
-    ray = pytest.importorskip("ray")
+    ray = pytest.importorskip("ray", reason="needs the ray extra: pip install -e '.[ray]'")
     argv = ["arena", "--npc", "reactive", "--episodes", "4", "--seed", "3", "--json", "--quiet"]
     assert main(argv) == 0
     local = json.loads(capsys.readouterr().out)["records"]

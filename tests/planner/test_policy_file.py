@@ -153,7 +153,9 @@ def test_random_bytes_give_only_parse_errors(tmp_path_factory, raw):
 
 
 def test_pomdp_py_reads_our_alpha_files_when_it_is_installed(tmp_path):
-    conversion = pytest.importorskip("pomdp_py.utils.interfaces.conversion")
+    conversion = pytest.importorskip(
+        "pomdp_py.utils.interfaces.conversion", reason="needs the bench extra (pomdp-py): pip install -e '.[bench]'"
+    )
     p = AlphaVectorPolicy(np.array([[1.5, -2.0, 1e-9], [0.0, 3.25, -7.0]]), np.array([1, 0]))
     write_alpha(p, tmp_path / "p.alpha")
     got = conversion.parse_pomdp_solve_output(str(tmp_path / "p.alpha"))
