@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from human_client.connection import url_problem
     from npc_agent.controller import KINDS, PlanOptions, controller_factory
     from npc_agent.remote import RemoteNPC
-    from planner.errors import PlannerError
+    from planner.core.errors import PlannerError
 
     problem = url_problem(args.url)
     if problem is not None:
