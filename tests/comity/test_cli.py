@@ -16,26 +16,28 @@ def test_version_comes_from_the_package_metadata() -> None:
     assert __version__ == version("comity")
 
 
-def test_version_imports_no_subcommand_and_no_numpy() -> None:
+def _modules_after(argv: list[str]) -> tuple[str, list[str]]:
+    """Run ``comity.cli.main(argv)`` in a fresh interpreter: its output, and the modules it imported."""
     code = (
         "import sys, comity.cli\n"
-        "try:\n    comity.cli.main(['--version'])\nexcept SystemExit:\n    pass\n"
-        "bad = [m for m in sys.modules if m.startswith(('comity.commands.', 'numpy', 'scipy', 'planner'))]\n"
-        "print(bad)\n"
+        f"try:\n    comity.cli.main({argv!r})\nexcept SystemExit:\n    pass\n"
+        "print(' '.join(sorted(sys.modules)))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.splitlines() == [f"comity {__version__}", "[]"]
+    lines = out.splitlines()
+    return "\n".join(lines[:-1]), lines[-1].split()
+
+
+def test_version_imports_no_subcommand_and_no_numpy() -> None:
+    out, modules = _modules_after(["--version"])
+    assert out == f"comity {__version__}"
+    assert [m for m in modules if m.startswith(("comity.commands.", "numpy", "scipy", "planner"))] == []
 
 
 def test_a_subcommand_imports_only_its_own_module() -> None:
-    code = (
-        "import sys, comity.cli\n"
-        "try:\n    comity.cli.main(['compile', '--help'])\nexcept SystemExit:\n    pass\n"
-        "mods = [m for m in sys.modules if m.startswith('comity.commands.')]\n"
-        "print(sorted(m for m in mods if not m.startswith('comity.commands._')))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.splitlines()[-1] == "['comity.commands.compile']"
+    _, modules = _modules_after(["compile", "--help"])
+    ours = [m for m in modules if m.startswith("comity.commands.") and not m.startswith("comity.commands._")]
+    assert ours == ["comity.commands.compile"]
 
 
 def test_a_subcommand_that_fails_to_import_is_an_error_naming_it(
