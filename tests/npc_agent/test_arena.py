@@ -136,6 +136,23 @@ def test_comity_arena_prints_json_and_a_plot(tmp_path, capsys, monkeypatch, npc_
     assert "p_true" in out["records"][0]["tracking"]["player_0"]["goal_tracker"]
 
 
+def test_comity_arena_without_matplotlib_names_the_extra_before_playing(capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    assert main(["arena", "--npc", "reactive", "--episodes", "2", "--plot", "x.png"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'comity[plots]'" in err and "Traceback" not in err
+    assert "episodes" not in err  # refused before a single episode was played
+
+
+def test_comity_arena_quiet_writes_no_progress(capsys):
+    assert main(["arena", "--npc", "reactive", "--episodes", "2", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and "reactive" in captured.out
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [

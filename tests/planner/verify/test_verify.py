@@ -330,6 +330,16 @@ def test_cli_takes_a_sarsop_policy_file_with_the_same_verdict_as_the_alpha_file(
         assert from_xml["deviations"] == from_alpha["deviations"]
 
 
+def test_cli_quiet_writes_nothing_on_stderr(tmp_path, capsys):
+    path = tmp_path / "doorway.yaml"
+    path.write_text(DOORWAY)
+    pol = tmp_path / "wait.alpha"
+    write_alpha(_constant(compile_model(_model()), "wait"), pol)
+    assert main(["verify", str(path), "--policy", str(pol), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and "ACCEPTABLE" in captured.out
+
+
 def test_cli_harm_decides_the_gate_verdict_unless_turned_off(tmp_path, capsys):
     path = tmp_path / "doorway.yaml"
     path.write_text(DOORWAY)
