@@ -299,7 +299,7 @@ def _start_server(
 ) -> tuple[subprocess.Popen, int]:
     cmd = [sys.executable, "-m", "comity", "serve", "--port", "0", "--tick-hz", str(hz), "--log-dir", log_dir]
     cmd += ["--scenario", scenario]
-    cmd += ["--broadcast", mode, "--grace", "5", "--npc", "scripted", "--quiet"]  # the load test of record: scripted NPC
+    cmd += ["--broadcast", mode, "--grace", "5", "--npc", "scripted", "--quiet"]  # as measured: scripted NPC
     for s in sets:
         cmd += ["--set", s]
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True, preexec_fn=_pinned(cpus, _raise_fd_limit))
