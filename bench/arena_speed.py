@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
             t0 = time.perf_counter()
             recs = run_arena(cfg, scenario=sc, plans=plans, progress=False)
             dt = time.perf_counter() - t0
-            ticks = sum(r["episode_s"] for r in recs) * sc.tick_hz
+            ticks = sum(r["seconds"] for r in recs) * sc.tick_hz
             eps = len(recs) / dt
             base = base or eps
             if first is None:

@@ -16,7 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from npc_agent.arena_stats import ANALYSIS_MEASURES
+from npc_agent.arena_stats import METRICS
 
 COMITY = [sys.executable, "-m", "comity.cli"]
 
@@ -44,9 +44,9 @@ def main() -> int:
     worst = 0.0
     print(f"{'controller':<16} {'metric':<15} {'arena mean [95% CI]':<28} max |diff|")
     for kind, row in arena["summary"]["controllers"].items():
-        for theirs, mine in ANALYSIS_MEASURES.items():
+        for theirs in METRICS:  # the arena and the analysis use the same names
             t = row[theirs]
-            m = ana["objective"].get(kind, {}).get(mine)
+            m = ana["objective"].get(kind, {}).get(theirs)
             if t["n"] == 0 or t["mean"] is None:
                 diff = 0.0 if m is None else float("inf")
                 cell = "-"

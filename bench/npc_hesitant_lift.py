@@ -82,7 +82,7 @@ def matched(episodes: int) -> None:
             ]
             reward = np.mean([r["team_reward"] for r in recs])
             joint = 100 * np.mean([r["joint_success"] for r in recs])
-            blocking = np.mean([r["ticks_blocking"] for r in recs])
+            blocking = np.mean([r["npc_ticks_blocking"] for r in recs])
             states = plan.report["states"]
             print(f"{'1-' + high:18s} {kind:10s} {states:6d} {reward:7.1f} {joint:7.0f} {blocking:8.2f}")
 

@@ -159,8 +159,8 @@ def play_arena_episode(
         keep_series: include the per-tick posterior series in the record.
 
     Returns:
-        ``{kind, index, seed, npc_success, people_success, joint_success, team_reward,
-        episode_s, npc_goal_s, ticks_blocking, ticks_blocked, deadlock, reason,
+        ``{kind, index, seed, success, person_success, joint_success, team_reward,
+        seconds, time_to_goal_s, npc_ticks_blocking, npc_ticks_blocked, deadlock, reason,
         intentions, profile, decisions, tracking}``.
     """
     spec = scenario.world
@@ -227,14 +227,14 @@ def play_arena_episode(
         "kind": kind,
         "index": index,
         "seed": seed,
-        "npc_success": bool(me["goal_reached"]),
-        "people_success": bool(all(a["goal_reached"] for a in people)),
+        "success": bool(me["goal_reached"]),
+        "person_success": bool(all(a["goal_reached"] for a in people)),
         "joint_success": bool(me["goal_reached"] and all(a["goal_reached"] for a in people)),
         "team_reward": float(sum(a["reward"] for a in agents.values())),
-        "episode_s": world.tick / hz,
-        "npc_goal_s": me["tick_reached"] / hz if me["goal_reached"] and me["tick_reached"] is not None else None,
-        "ticks_blocking": int(metrics["agents"][npc_id]["ticks_blocking"]),
-        "ticks_blocked": int(metrics["agents"][npc_id]["ticks_blocked"]),
+        "seconds": world.tick / hz,
+        "time_to_goal_s": me["tick_reached"] / hz if me["goal_reached"] and me["tick_reached"] is not None else None,
+        "npc_ticks_blocking": int(metrics["agents"][npc_id]["ticks_blocking"]),
+        "npc_ticks_blocked": int(metrics["agents"][npc_id]["ticks_blocked"]),
         "deadlock": bool(metrics["episode"]["deadlock"]),
         "reason": outcome["reason"],
         "intentions": intentions,

@@ -45,8 +45,8 @@ def plot_summary(summary: Mapping[str, Any], path: str, title: str = "") -> None
     ax1.legend(fontsize=8)
     ax1.set_title(title or "reward by the people's intention")
     metrics = [
-        ("npc_success", "NPC"),
-        ("people_success", "people"),
+        ("success", "NPC"),
+        ("person_success", "people"),
         ("joint_success", "joint"),
         ("deadlock", "deadlock"),
     ]
@@ -127,7 +127,7 @@ def plot_tracking(runs: Mapping[str, Sequence[Mapping[str, Any]]], path: str, ti
         m = tracking_curves(recs, "model")
         if m["mean"]:
             dec = [r["decisions"] for r in recs if r["decisions"]]
-            ep = [r["episode_s"] for r in recs if r["decisions"]]
+            ep = [r["seconds"] for r in recs if r["decisions"]]
             step = float(np.median(np.array(ep) / np.array(dec))) if dec else 1.0
             t = np.arange(len(m["mean"])) * step
             ax.plot(t, m["mean"], label=f"model marginal (first {m['first_accuracy']:.0%})", marker=".")

@@ -1,7 +1,7 @@
 """Summaries and paired tests of arena records.
 
 Per controller and metric: the mean with a 95% interval — Wilson's score interval for
-success rates (``npc_success``, ``people_success``, ``joint_success``, ``deadlock``),
+success rates (``success``, ``person_success``, ``joint_success``, ``deadlock``),
 Student's t for the others. Episodes are paired (the same seeds for every
 controller), so controllers are compared pair by pair:
 
@@ -25,34 +25,23 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-__all__ = ["ANALYSIS_MEASURES", "BINARY", "METRICS", "format_table", "mean_ci", "paired_tests", "summarize", "wilson"]
+__all__ = ["BINARY", "METRICS", "format_table", "mean_ci", "paired_tests", "summarize", "wilson"]
 
-#: Metrics summarised per controller (record field names).
+#: Metrics summarised per controller (record field names), named as ``comity analyze``
+#: names the same measure from the session logs (``game_server.analysis.metrics``).
 METRICS = (
-    "npc_success",
-    "people_success",
+    "success",
+    "person_success",
     "joint_success",
     "team_reward",
-    "episode_s",
-    "npc_goal_s",
-    "ticks_blocking",
-    "ticks_blocked",
+    "seconds",
+    "time_to_goal_s",
+    "npc_ticks_blocking",
+    "npc_ticks_blocked",
     "deadlock",
 )
 #: The 0/1 metrics (Wilson intervals).
-BINARY = frozenset({"npc_success", "people_success", "joint_success", "deadlock"})
-#: Each arena metric and the ``comity analyze`` measure that reports the same thing from the session logs.
-ANALYSIS_MEASURES = {
-    "npc_success": "success",
-    "people_success": "person_success",
-    "joint_success": "joint_success",
-    "deadlock": "deadlock",
-    "team_reward": "team_reward",
-    "episode_s": "seconds",
-    "npc_goal_s": "time_to_goal_s",
-    "ticks_blocking": "npc_ticks_blocking",
-    "ticks_blocked": "npc_ticks_blocked",
-}
+BINARY = frozenset({"success", "person_success", "joint_success", "deadlock"})
 
 
 def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -101,8 +90,8 @@ def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """McNemar (exact) on joint and NPC success and Wilcoxon on team_reward, for every pair of controllers.
 
     Returns:
-        One dict a pair: ``{a, b, n, reward_diff, wilcoxon_p, joint: {a_only, b_only, p},
-        npc: {...}}`` (``reward_diff``: mean of a - b).
+        One dict a pair: ``{a, b, n, reward_diff, wilcoxon_p, joint_success: {a_only, b_only, p},
+        success: {...}, person_success: {...}}`` (``reward_diff``: mean ``team_reward`` of a - b).
     """
     groups = _by_kind(records)
     out = []
@@ -124,7 +113,7 @@ def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "reward_diff": float(diff.mean()) if diff.size else math.nan,
             "wilcoxon_p": wp,
         }
-        for field in ("joint_success", "npc_success", "people_success"):
+        for field in ("joint_success", "success", "person_success"):
             a_only = sum(1 for i in common if ra[i][field] and not rb[i][field])
             b_only = sum(1 for i in common if rb[i][field] and not ra[i][field])
             m = a_only + b_only
@@ -175,13 +164,13 @@ def _cell(s: dict[str, Any], digits: int = 1, pct: bool = False) -> str:
 def format_table(summary: dict[str, Any]) -> str:
     """The summary as a plain-text table (controllers as rows), then the paired tests."""
     cols = [
-        ("npc ok %", "npc_success", 0, True),
-        ("people ok %", "people_success", 0, True),
+        ("npc ok %", "success", 0, True),
+        ("people ok %", "person_success", 0, True),
         ("joint %", "joint_success", 0, True),
         ("team_reward", "team_reward", 1, False),
-        ("time s", "episode_s", 1, False),
-        ("blocking", "ticks_blocking", 1, False),
-        ("blocked", "ticks_blocked", 1, False),
+        ("time s", "seconds", 1, False),
+        ("blocking", "npc_ticks_blocking", 1, False),
+        ("blocked", "npc_ticks_blocked", 1, False),
         ("deadlock %", "deadlock", 0, True),
     ]
     ctl = summary["controllers"]

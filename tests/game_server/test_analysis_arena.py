@@ -8,7 +8,7 @@ import pytest
 
 from game_server.analysis.report import analyze
 from game_server.replay import verify_log
-from npc_agent.arena_stats import ANALYSIS_MEASURES
+from npc_agent.arena_stats import METRICS
 
 
 @pytest.fixture(scope="module")
@@ -35,9 +35,10 @@ def test_analyze_reproduces_the_arena_means_and_intervals(arena_run: tuple[dict,
     report = analyze(logs)
     assert report.design == "paired by seed"
     for kind, row in summary["controllers"].items():
-        for theirs, mine in ANALYSIS_MEASURES.items():
-            want = row[theirs]
-            got = report.objective[kind].get(mine)
+        for measure in METRICS:  # one name for each measure, in the arena and in the analysis
+            theirs = measure
+            want = row[measure]
+            got = report.objective[kind].get(measure)
             if want["n"] == 0:
                 assert got is None
                 continue
@@ -51,7 +52,7 @@ def test_analyze_reproduces_the_arenas_paired_tests(arena_run: tuple[dict, list[
     report = analyze(logs)
     tests = {c["measure"]: c for c in report.comparisons}
     (pair,) = summary["tests"]
-    for field, mine in (("joint_success", "joint_success"), ("npc_success", "success")):
+    for field, mine in (("joint_success", "joint_success"), ("success", "success")):
         got = tests[mine]
         assert got["test"] == "mcnemar_exact"
         assert got["p"] == pytest.approx(pair[field]["p"])

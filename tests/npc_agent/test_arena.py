@@ -92,8 +92,8 @@ def test_paired_tests_use_discordant_pairs_and_signed_ranks():
                 "index": i,
                 "team_reward": 100.0,
                 "joint_success": True,
-                "npc_success": True,
-                "people_success": True,
+                "success": True,
+                "person_success": True,
             }
         )
         ok = i < 2
@@ -103,15 +103,15 @@ def test_paired_tests_use_discordant_pairs_and_signed_ranks():
                 "index": i,
                 "team_reward": 100.0 if ok else -20.0,
                 "joint_success": ok,
-                "npc_success": ok,
-                "people_success": True,
+                "success": ok,
+                "person_success": True,
             }
         )
     (t,) = paired_tests(recs)
     assert t["joint_success"]["a_only"] == 8 and t["joint_success"]["b_only"] == 0
     assert t["joint_success"]["p"] == pytest.approx(2 / 2**8)
     assert t["wilcoxon_p"] < 0.05
-    assert t["people_success"]["p"] == 1.0
+    assert t["person_success"]["p"] == 1.0
 
 
 def test_intervals_cover_the_mean():
