@@ -82,3 +82,48 @@ def test_a_held_key_is_coalesced_into_at_most_a_dozen_acts_a_second() -> None:
     asyncio.run(main())
     assert 2 <= len(sent) <= 6
     assert sent[0] == "north" and sent[-1] == "east"  # the newest action is never lost
+
+
+def test_an_unusable_address_closes_at_once_instead_of_hanging() -> None:
+    async def main() -> Status:
+        conn = Connection("ws://127.0.0.1:99999", "x")
+        await asyncio.wait_for(conn.run(), TIMEOUT)
+        return await _next(conn, "closed")  # type: ignore[return-value]
+
+    closed = asyncio.run(main())
+    assert "cannot connect" in closed.detail and "99999" in closed.detail
+
+
+def test_bye_while_the_handshake_never_comes_closes_at_once() -> None:
+    import socket
+    import time
+
+    silent = socket.socket()  # accepts the TCP connection, never answers the websocket handshake
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(4)
+
+    async def main() -> float:
+        conn = Connection(f"ws://127.0.0.1:{silent.getsockname()[1]}", "x")
+        runner = asyncio.create_task(conn.run())
+        await asyncio.sleep(0.5)
+        start = time.monotonic()
+        await conn.bye()
+        await asyncio.wait_for(runner, TIMEOUT)
+        await _next(conn, "closed")
+        return time.monotonic() - start
+
+    try:
+        assert asyncio.run(main()) < 1.0
+    finally:
+        silent.close()
+
+
+def test_url_problems_are_named() -> None:
+    from human_client.connection import url_problem
+
+    assert url_problem("ws://127.0.0.1:8765") is None
+    assert url_problem("ws://[::1]:8765") is None
+    assert "out of range" in (url_problem("ws://127.0.0.1:99999") or "")
+    assert "bad port" in (url_problem("ws://127.0.0.1:http") or "")
+    assert "not a ws://" in (url_problem("http://x") or "")
+    assert "no host" in (url_problem("ws://:8765") or "")
