@@ -130,7 +130,8 @@ class CursesApp:
     def _advance_end(self) -> None:
         """Final frame -> account -> questionnaire (or the end screen, or quitting)."""
         if self.mode == "final":
-            self.mode = "account"
+            # the account, then the questions; without questions the end screen is the account itself
+            self.mode = "account" if self.quiz is not None or not (self.offer_again or self._closed) else "over"
             return
         if self.quiz is not None:
             self.mode = "quiz"
@@ -171,7 +172,7 @@ class CursesApp:
             banner = f"Episode over: {why}. Press Enter for what happened."
             lines = render_screen(self.model, width, height, banner=banner)
         elif self.mode == "account":
-            more = "Press Enter to answer a few questions." if self.quiz is not None else self._next_line()
+            more = "Press Enter to answer a few questions." if self.quiz is not None else "Press Enter to leave."
             lines = episode_account(self.model, width) + ["", more]
         elif self.mode == "quiz" and self.quiz is not None:
             head = outcome_line(self.model.ended.outcome if self.model.ended else None, self.model.you)
