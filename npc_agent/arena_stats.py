@@ -39,6 +39,9 @@ METRICS = (
     "npc_ticks_blocking",
     "npc_ticks_blocked",
     "deadlock",
+    "npc_bumps",
+    "choke_ticks",
+    "resyncs",
 )
 #: The 0/1 metrics (Wilson intervals).
 BINARY = frozenset({"success", "person_success", "joint_success", "deadlock"})
@@ -134,7 +137,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     groups = _by_kind(records)
     ctl: dict[str, Any] = {}
     for kind, recs in groups.items():
-        row: dict[str, Any] = {m: mean_ci([r[m] for r in recs], m in BINARY) for m in METRICS}
+        row: dict[str, Any] = {m: mean_ci([r.get(m) for r in recs], m in BINARY) for m in METRICS}
         prof: dict[str, list[float]] = {}
         for r in recs:
             prof.setdefault(r["profile"], []).append(r["team_reward"])
@@ -174,6 +177,8 @@ def format_table(summary: dict[str, Any]) -> str:
         ("blocking", "npc_ticks_blocking", 1, False),
         ("blocked", "npc_ticks_blocked", 1, False),
         ("deadlock %", "deadlock", 0, True),
+        ("bumps", "npc_bumps", 2, False),
+        ("choke", "choke_ticks", 2, False),
         ("resyncs", "resyncs", 2, False),
     ]
     ctl = summary["controllers"]

@@ -157,8 +157,10 @@ def test_comity_arena_quiet_writes_no_progress(capsys):
     "argv, message",
     [
         (["--npc", "telepath"], "unknown controller"),
-        (["--players", "robots"], "expected scripted"),
-        (["--players", "scripted:grumpy"], "unknown preset"),
+        (["--players", "robots"], "unknown population 'robots'"),
+        (["--players", "scripted:grumpy"], "unknown population"),
+        (["--players", "missing/people.yaml"], "does not exist"),
+        (["--unmodelled", "1.5"], "weight in [0, 1)"),
         (["--set", "noise"], "KEY=VALUE"),
         (["--scenario", "no_such_scenario"], "no_such_scenario"),
         (["--episodes", "0"], "at least 1"),
