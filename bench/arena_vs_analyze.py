@@ -16,7 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from npc_agent.arena_stats import METRICS
+from npc_agent.arena_stats import ARENA_ONLY, METRICS
 
 COMITY = [sys.executable, "-m", "comity.cli"]
 
@@ -44,7 +44,7 @@ def main() -> int:
     worst = 0.0
     print(f"{'controller':<16} {'metric':<15} {'arena mean [95% CI]':<28} max |diff|")
     for kind, row in arena["summary"]["controllers"].items():
-        for theirs in METRICS:  # the arena and the analysis use the same names
+        for theirs in (m for m in METRICS if m not in ARENA_ONLY):  # the arena and the analysis share names
             t = row[theirs]
             m = ana["objective"].get(kind, {}).get(theirs)
             if t["n"] == 0 or t["mean"] is None:

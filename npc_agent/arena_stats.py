@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-__all__ = ["BINARY", "METRICS", "format_table", "mean_ci", "paired_tests", "summarize", "wilson"]
+__all__ = ["ARENA_ONLY", "BINARY", "METRICS", "format_table", "mean_ci", "paired_tests", "summarize", "wilson"]
 
 #: Metrics summarised per controller (record field names), named as ``comity analyze``
 #: names the same measure from the session logs (``game_server.analysis.metrics``).
@@ -43,6 +43,9 @@ METRICS = (
     "choke_ticks",
     "resyncs",
 )
+#: Metrics only the arena measures (from its own run, not from what a session log holds):
+#: ``comity analyze`` reports every other metric under the same name.
+ARENA_ONLY = frozenset({"npc_bumps", "choke_ticks", "resyncs"})
 #: The 0/1 metrics (Wilson intervals).
 BINARY = frozenset({"success", "person_success", "joint_success", "deadlock"})
 

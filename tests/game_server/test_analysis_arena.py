@@ -8,7 +8,7 @@ import pytest
 
 from game_server.analysis.report import analyze
 from game_server.replay import verify_log
-from npc_agent.arena_stats import METRICS
+from npc_agent.arena_stats import ARENA_ONLY, METRICS
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +35,7 @@ def test_analyze_reproduces_the_arena_means_and_intervals(arena_run: tuple[dict,
     report = analyze(logs)
     assert report.design == "paired by seed"
     for kind, row in summary["controllers"].items():
-        for measure in METRICS:  # one name for each measure, in the arena and in the analysis
+        for measure in (m for m in METRICS if m not in ARENA_ONLY):  # one name for each measure in both
             theirs = measure
             want = row[measure]
             got = report.objective[kind].get(measure)
