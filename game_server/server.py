@@ -17,8 +17,15 @@ Rules of this module:
   ``max_size``); a client over its token bucket gets one ``rate_limited`` error and
   is closed with 1008 if it keeps flooding. Nothing a client sends can raise out of
   its handler.
-- ``GET /healthz`` answers 200. On SIGINT/SIGTERM the server finishes the tick,
-  writes every footer and closes every connection with 1001.
+- Limits against hostile clients (each a :class:`ServerConfig` field, listed with
+  its default in ``docs/protocol.md``, "Security model"): hellos per address per
+  second, waiting or running instances per address, pings per connection (a flood
+  is closed with 1008), and the NPC seat only with the NPC secret (or
+  ``allow_npc_takeover``).
+- ``GET /healthz`` answers 200 while the server runs (``degraded: ...`` in the body
+  when session logs cannot be written); ``GET /metrics`` shows it too. On
+  SIGINT/SIGTERM the server finishes the tick, writes every footer and closes every
+  connection with 1001.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ import contextlib
 import enum
 import gc
 import logging
+import secrets
 import signal
 import time
 from collections import deque
@@ -37,8 +45,9 @@ from http import HTTPStatus
 from typing import Any, Final
 
 from websockets.asyncio.server import Server, ServerConnection, broadcast, serve
+from websockets.datastructures import Headers
 from websockets.exceptions import ConnectionClosed
-from websockets.frames import Frame, Opcode
+from websockets.frames import CloseCode, Frame, Opcode
 from websockets.http11 import Request, Response
 from websockets.protocol import State
 
@@ -51,6 +60,7 @@ from game_server.seats import add_stats
 __all__ = [
     "ConnState",
     "GameServer",
+    "ListenError",
     "ServerConfig",
     "TRANSITIONS",
     "TokenBucket",
@@ -130,7 +140,7 @@ class TokenBucket:
 
 @dataclass(frozen=True, slots=True)
 class ServerConfig:
-    """Network settings.
+    """Network settings and the limits on what one client may do.
 
     Attributes:
         host: interface to listen on.
@@ -140,6 +150,15 @@ class ServerConfig:
         flood_limit: refused messages after which a flooding client is closed with 1008.
         queue_limit: frames that may wait for a client before it is closed as too slow.
         hello_timeout_s: a connection that sends no hello in this time is closed with 1008.
+        hello_rate: hellos a second one address may send on average (0: no limit).
+        hello_burst: hellos one address may send at once.
+        max_instances_per_address: instances one address may have opened and still
+            waiting or running (0: no limit).
+        ping_rate: websocket pings a second a connection may send on average (0: no limit).
+        ping_burst: pings a connection may send at once; past the bucket it is closed with 1008.
+        npc_secret: the secret a ``hello`` with role ``npc`` must carry (``None``: none
+            is accepted unless ``allow_npc_takeover``).
+        allow_npc_takeover: anyone may take the NPC's seat (a lab without strangers).
     """
 
     host: str = "127.0.0.1"
@@ -149,6 +168,49 @@ class ServerConfig:
     flood_limit: int = 40
     queue_limit: int = 256
     hello_timeout_s: float = 10.0
+    hello_rate: float = 2.0
+    hello_burst: float = 20.0
+    max_instances_per_address: int = 16
+    ping_rate: float = 1.0
+    ping_burst: float = 10.0
+    npc_secret: str | None = None
+    allow_npc_takeover: bool = False
+
+
+class ListenError(OSError):
+    """The server cannot listen on its host and port (the port is taken, no permission)."""
+
+
+class _Connection(ServerConnection):
+    """websockets' server connection with a token bucket on incoming pings.
+
+    websockets answers every ping with a pong inside its parser, before any event
+    reaches the connection; so the bucket sits in front of the protocol's
+    ``recv_frame``. A ping over :attr:`ServerConfig.ping_burst` (refilled at
+    ``ping_rate`` a second) fails the connection with 1008 ``too many pings`` and is
+    not answered, nor is any ping after it.
+    """
+
+    ping_rate: float = 0.0
+    ping_burst: float = 0.0
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if self.ping_rate > 0:
+            proto = self.protocol
+            inner = proto.recv_frame
+            bucket = TokenBucket(self.ping_rate, self.ping_burst)
+
+            def recv_frame(frame: Frame) -> None:
+                if frame.opcode is Opcode.PING:
+                    if proto.state is not State.OPEN:
+                        return  # failed already: answer nothing more
+                    if not bucket.take(time.monotonic()):
+                        proto.fail(CloseCode.POLICY_VIOLATION, "too many pings")
+                        return
+                inner(frame)
+
+            proto.recv_frame = recv_frame  # type: ignore[method-assign]
 
 
 #: What ``GET /metrics`` reports: (name, Prometheus type, help text).
@@ -162,6 +224,9 @@ METRICS: Final = (
     ("tick_busy_seconds_total", "counter", "Event-loop time spent inside ticks."),
     ("tick_max_late_seconds", "gauge", "The latest start of any tick, after it was due."),
     ("states_dropped_total", "counter", "States not sent to a slow client (a newer one replaced them)."),
+    ("logs_degraded", "gauge", "1 while session logs cannot be written (no new episodes start), else 0."),
+    ("log_write_failures_total", "counter", "Session log writes that failed (disk full, device gone)."),
+    ("hellos_refused_total", "counter", "Hellos refused by a limit (rate per address, instances per address)."),
 )
 
 
@@ -284,11 +349,6 @@ class Client:
         self._linger_until = None
         self._wake.set()
 
-    async def send_direct(self, text: str) -> None:
-        """Send now, bypassing the queue (the naive broadcast of the load benchmark)."""
-        with contextlib.suppress(ConnectionClosed):
-            await self.ws.send(text)
-
     def error(self, code: str, message: str, field: str | None = None) -> None:
         """Send an ``error`` message."""
         self.push(protocol.encode(protocol.Error(code, message, field)))
@@ -317,6 +377,10 @@ class Client:
                 self._busy = False
         except ConnectionClosed:
             return
+        except Exception:  # our bug (a frame that cannot be sent): close this client, say why in the log
+            log.exception("writer failed for %s", self.name)
+            with contextlib.suppress(Exception):
+                await ws.close(1011, "internal error")
 
 
 class GameServer:
@@ -346,15 +410,25 @@ class GameServer:
         self._stopping = False
         self._dropped_by_gone = 0  # states skipped for clients that have since disconnected
         self._connections_total = 0
+        self.lobby.max_instances_per_address = self.config.max_instances_per_address
+        self._hello_buckets: dict[str, TokenBucket] = {}
+        self._hellos_refused = 0
 
     def _http(self, connection: ServerConnection, request: Request) -> Response | None:
         """Answer the plain HTTP paths (/healthz, /metrics); anything else goes on to the websocket handshake."""
         if request.path == "/healthz":
-            return connection.respond(HTTPStatus.OK, "ok\n")
+            degraded = self.lobby.degraded
+            return connection.respond(HTTPStatus.OK, f"degraded: {degraded}\n" if degraded else "ok\n")
         if request.path == "/metrics":
-            response = connection.respond(HTTPStatus.OK, self.metrics_text())
-            response.headers["Content-Type"] = "text/plain; version=0.0.4; charset=utf-8"
-            return response
+            body = self.metrics_text().encode()
+            headers = Headers(
+                [
+                    ("Content-Type", "text/plain; version=0.0.4; charset=utf-8"),
+                    ("Content-Length", str(len(body))),
+                    ("Connection", "close"),
+                ]
+            )
+            return Response(HTTPStatus.OK.value, HTTPStatus.OK.phrase, headers, body)
         return None
 
     def metrics(self) -> dict[str, Any]:
@@ -375,6 +449,9 @@ class GameServer:
             "tick_busy_seconds_total": stats.busy_s,
             "tick_max_late_seconds": stats.max_late_s,
             "states_dropped_total": self._dropped_by_gone + sum(c.dropped_states for c in self.clients),
+            "logs_degraded": 1 if self.lobby.degraded else 0,
+            "log_write_failures_total": self.lobby.log_failures,
+            "hellos_refused_total": self._hellos_refused,
         }
 
     def metrics_text(self) -> str:
@@ -390,19 +467,30 @@ class GameServer:
         return "\n".join(lines) + "\n"
 
     async def start(self) -> None:
-        """Start listening (``self.port`` is the bound port afterwards)."""
-        self.server = await serve(
-            self._handle,
-            self.config.host,
-            self.config.port,
-            max_size=protocol.MAX_FRAME_BYTES,
-            max_queue=16,
-            process_request=self._http,
-            compression=None,
-            ping_interval=20,
-            ping_timeout=20,
-            close_timeout=2,
+        """Start listening (``self.port`` is the bound port afterwards).
+
+        Raises:
+            ListenError: if the host and port cannot be bound.
+        """
+        connection = type(
+            "Connection", (_Connection,), {"ping_rate": self.config.ping_rate, "ping_burst": self.config.ping_burst}
         )
+        try:
+            self.server = await serve(
+                self._handle,
+                self.config.host,
+                self.config.port,
+                max_size=protocol.MAX_FRAME_BYTES,
+                max_queue=16,
+                process_request=self._http,
+                compression=None,
+                ping_interval=20,
+                ping_timeout=20,
+                close_timeout=2,
+                create_connection=connection,
+            )
+        except OSError as exc:
+            raise ListenError(exc.errno, f"cannot listen on {self.config.host}:{self.config.port}: {exc}") from None
         sock = next(iter(self.server.sockets))
         self.port = sock.getsockname()[1]
 
@@ -457,7 +545,10 @@ class GameServer:
             client.close_soon(1011, "internal error")
         finally:
             hello_timer.cancel()
-            self._gone(client, for_good=client.state == ConnState.CLOSED)
+            try:
+                self._gone(client, for_good=client.state == ConnState.CLOSED)
+            except Exception:  # our bug: still close and forget this client
+                log.exception("leaving failed for %s", client.name)
             if client._close is None:
                 client.close_soon(1000, "bye", linger_s=0.0)
             client.end_linger()
@@ -465,6 +556,34 @@ class GameServer:
                 await asyncio.wait_for(client.writer, 2.0)
             self.clients.discard(client)
             self._dropped_by_gone += client.dropped_states
+
+    def _check_hello(self, hello: protocol.Hello, address: str | None) -> None:
+        """Refuse a hello over the per-address rate, or for the NPC seat without its secret.
+
+        Raises:
+            JoinError: ``rate_limited`` over :attr:`ServerConfig.hello_rate`;
+                ``npc_not_allowed`` for role ``npc`` without the right ``secret``.
+        """
+        cfg = self.config
+        if cfg.hello_rate > 0 and address is not None:
+            now = time.monotonic()
+            if len(self._hello_buckets) > 10_000:  # forget addresses whose bucket has refilled
+                full = cfg.hello_burst / cfg.hello_rate
+                self._hello_buckets = {a: b for a, b in self._hello_buckets.items() if now - b.stamp < full}
+            bucket = self._hello_buckets.setdefault(address, TokenBucket(cfg.hello_rate, cfg.hello_burst))
+            if not bucket.take(now):
+                self._hellos_refused += 1
+                raise JoinError(
+                    "rate_limited", f"too many hellos from your address; at most {cfg.hello_rate:g} a second"
+                )
+        if hello.role == "npc" and hello.token is None and not cfg.allow_npc_takeover:
+            secret = cfg.npc_secret
+            if secret is None or hello.secret is None or not secrets.compare_digest(hello.secret, secret):
+                raise JoinError(
+                    "npc_not_allowed",
+                    "field 'secret': the NPC seat needs the server's NPC secret (printed by comity serve)",
+                    "secret",
+                )
 
     def _gone(self, client: Client, *, for_good: bool) -> None:
         if client.instance is not None:
@@ -486,6 +605,8 @@ class GameServer:
         try:
             self._apply(client, msg)
         except JoinError as exc:
+            if exc.code == "too_many_instances":
+                self._hellos_refused += 1
             client.error(exc.code, exc.message, exc.field)
             return
         client.state = nxt
@@ -494,7 +615,9 @@ class GameServer:
         if isinstance(msg, protocol.Hello):
             if self._stopping:
                 raise JoinError("shutting_down", "the server is shutting down")
-            inst, seat, token = self.lobby.place(client, msg)
+            address = _address(client.ws)
+            self._check_hello(msg, address)
+            inst, seat, token = self.lobby.place(client, msg, address)
             client.name, client.instance, client.seat = msg.name, inst, seat
             role = msg.role if seat is None or msg.token is None else ("npc" if seat.role == "npc" else "player")
             client.push(protocol.encode(inst.welcome(seat, token, role)))
@@ -518,6 +641,12 @@ class GameServer:
             inst.submit_chat(seat, "emote", msg.text)
         elif isinstance(msg, protocol.Answer):
             inst.submit_answer(seat, msg.item, msg.value)
+
+
+def _address(ws: ServerConnection) -> str | None:
+    """The peer's IP address (``None`` if unknown)."""
+    peer = ws.remote_address
+    return str(peer[0]) if isinstance(peer, tuple) and peer else None
 
 
 #: Garbage-collector thresholds of a serving process (gen0 allocations, gen1 and gen2 ratios).

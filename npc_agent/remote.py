@@ -112,6 +112,7 @@ class RemoteNPC:
         name: the display name in ``hello``.
         seed: seed of the shadow world's observation noise and the controller's generator.
         timeout: seconds to wait for the welcome.
+        secret: the server's NPC secret (printed by ``comity serve``), sent in ``hello``.
         kind: the controller's kind (``pogsmdp`` ...), sent in ``hello`` so the session log
             records which controller drove the NPC.
         seat_wait_s: while the server has no free NPC seat (no person has joined yet),
@@ -130,12 +131,14 @@ class RemoteNPC:
         name: str = "NPC",
         seed: int = 0,
         timeout: float = 10.0,
+        secret: str | None = None,
         kind: str | None = None,
         seat_wait_s: float | None = None,
         retry_s: float = 1.0,
         on_wait: Any = None,
     ) -> None:
         self.url = url
+        self.secret = secret
         self.kind = kind
         self.seat_wait_s = seat_wait_s
         self.retry_s = retry_s
@@ -187,7 +190,8 @@ class RemoteNPC:
 
         rng = np.random.default_rng([self.seed, 7])
         async with connect(self.url, open_timeout=self.timeout, compression=None) as ws:
-            await ws.send(protocol.encode(protocol.Hello(self.name, None, "npc", None, self.kind)))
+            hello = protocol.Hello(self.name, None, "npc", None, secret=self.secret, controller=self.kind)
+            await ws.send(protocol.encode(hello))
             shadow: ShadowWorld | None = None
             try:
                 async for frame in ws:

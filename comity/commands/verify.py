@@ -19,6 +19,7 @@ from typing import Any
 from comity.commands._scenario_args import (
     ScenarioArgumentError,
     add_max_phases_argument,
+    add_people_model_argument,
     add_scenario_arguments,
     check_max_phases,
     command_error,
@@ -41,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from planner.verify.check import AGREEMENT_THRESHOLD, EPSILON, HARM_THRESHOLD
 
     add_scenario_arguments(parser)
+    add_people_model_argument(parser)
     parser.add_argument(
         "--policy",
         metavar="FILE",

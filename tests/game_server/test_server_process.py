@@ -21,13 +21,16 @@ from game_server.session_log import read_log
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _serve(log_dir: Path, door_time: str = "25 s", *extra: str) -> tuple[subprocess.Popen, int]:
+def _serve(
+    log_dir: Path, *extra: str, door_time: str = "25 s", env: dict[str, str] | None = None
+) -> tuple[subprocess.Popen, int]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "comity", "serve", "--port", "0", "--tick-hz", "50", "--log-dir", str(log_dir)]
         + ["--set", f"door_time={door_time}", "--npc", "scripted", *extra],
         cwd=ROOT,
         stderr=subprocess.PIPE,
         text=True,
+        env=env,
     )
     assert proc.stderr is not None
     for line in proc.stderr:
@@ -36,6 +39,42 @@ def _serve(log_dir: Path, door_time: str = "25 s", *extra: str) -> tuple[subproc
             return proc, int(m.group(1))
     proc.kill()
     raise AssertionError(f"comity serve did not start (exit {proc.wait()})")
+
+
+def test_comity_serve_prints_the_npc_secret_and_only_it_takes_the_npc_seat(tmp_path: Path) -> None:
+    proc, port = _serve(tmp_path)
+    try:
+        assert proc.stderr is not None
+        line = proc.stderr.readline()
+        m = re.search(r"NPC secret (\S+)", line)
+        assert m, line
+        secret = m.group(1)
+
+        async def main() -> None:
+            ws = await _play_a_while(port, 2)
+            async with connect(f"ws://127.0.0.1:{port}") as bad:
+                await send(bad, type="hello", name="mallory", role="npc")
+                assert (await recv_until(bad, lambda m: True))["code"] == "npc_not_allowed"
+            async with connect(f"ws://127.0.0.1:{port}") as npc:
+                await send(npc, type="hello", name="npc", role="npc", secret=secret)
+                assert (await recv_until(npc, lambda m: m["type"] != "state"))["type"] == "welcome"
+            await ws.close()
+
+        run(main())
+    finally:
+        proc.terminate()
+        proc.wait(TIMEOUT)
+
+
+def test_comity_serve_takes_the_npc_secret_from_the_environment(tmp_path: Path) -> None:
+    secret = "from-the-environment-42"
+    proc, _port = _serve(tmp_path, env={**os.environ, "COMITY_NPC_SECRET": secret})
+    try:
+        assert proc.stderr is not None
+        assert f"NPC secret {secret} " in proc.stderr.readline()
+    finally:
+        proc.terminate()
+        proc.wait(TIMEOUT)
 
 
 async def _play_a_while(port: int, ticks: int) -> object:
@@ -93,7 +132,7 @@ def test_sigterm_or_sigint_writes_the_footer_and_closes_clients_with_1001(tmp_pa
 
 
 def test_the_console_shows_joins_episodes_and_their_outcomes(tmp_path: Path) -> None:
-    proc, port = _serve(tmp_path, "2 s", "--questionnaire", "")
+    proc, port = _serve(tmp_path, "--questionnaire", "", door_time="2 s")
     assert proc.stderr is not None
     try:
 

@@ -16,6 +16,8 @@ from npc_agent.controller import PolicyController, ReactiveController
 from npc_agent.remote import RemoteNPC
 
 TIMEOUT = float(os.environ.get("COMITY_TEST_TIMEOUT", "10"))
+#: The operator's NPC secret (``comity serve`` prints its own; ``comity npc --secret`` passes it).
+SECRET = "operator-secret-0123456789"
 
 
 async def serve_and(tmp_path, coro_factory, *, npc="remote", open_instance=True, pass_server=False):
@@ -29,6 +31,7 @@ async def serve_and(tmp_path, coro_factory, *, npc="remote", open_instance=True,
         seed=3,
         overrides={"noise": "0.4"},
         questionnaire_timeout_s=1.0,
+        limits={"npc_secret": SECRET},
     )
     await server.start()
 
@@ -46,7 +49,7 @@ def test_remote_pogsmdp_npc_plays_a_whole_episode_over_a_websocket(tmp_path, ele
     npc = PolicyController(elevator_plans["pogsmdp"], "npc_0")
 
     async def play(url):
-        client = RemoteNPC(url, elevator_04, npc, seed=1)
+        client = RemoteNPC(url, elevator_04, npc, seed=1, secret=SECRET)
         end = await client.run()
         return client, end
 
@@ -69,7 +72,7 @@ def test_remote_npc_refuses_a_server_running_another_scenario(tmp_path, npc_cach
     other = load_scenario("queue")
 
     async def play(url):
-        return await RemoteNPC(url, other, ReactiveController("npc_0")).run()
+        return await RemoteNPC(url, other, ReactiveController("npc_0"), secret=SECRET).run()
 
     with pytest.raises(ValueError, match="plays 'elevator'"):
         asyncio.run(serve_and(tmp_path, play))
@@ -80,7 +83,7 @@ def test_comity_npc_process_takes_the_npc_seat(tmp_path, npc_cache):
         env = {**os.environ, "COMITY_CACHE": str(npc_cache.root)}
         proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "comity", "npc", url, "--scenario", "elevator", "--policy", "reactive",
-            "--set", "noise=0.4", "--json",
+            "--set", "noise=0.4", "--json", "--secret", SECRET,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
         )  # fmt: skip
         out, err = await proc.communicate()
@@ -105,7 +108,7 @@ def test_comity_npc_started_before_anyone_joined_waits_for_a_seat(tmp_path, npc_
         env = {**os.environ, "COMITY_CACHE": str(npc_cache.root)}
         proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "comity", "npc", url, "--policy", "reactive", "--set", "noise=0.4", "--json",
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+            "--secret", SECRET, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
         )  # fmt: skip
         err = b""
         while b"waiting for a seat" not in err:  # refused while no instance exists...
@@ -127,7 +130,7 @@ def test_comity_npc_gives_up_waiting_after_wait_seconds(tmp_path, npc_cache, cap
         env = {**os.environ, "COMITY_CACHE": str(npc_cache.root)}
         proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "comity", "npc", url, "--policy", "reactive", "--set", "noise=0.4", "--wait", "1",
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+            "--secret", SECRET, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
         )  # fmt: skip
         out, err = await proc.communicate()
         return proc.returncode, out, err
@@ -135,6 +138,15 @@ def test_comity_npc_gives_up_waiting_after_wait_seconds(tmp_path, npc_cache, cap
     rc, _, err = asyncio.run(serve_and(tmp_path, play, open_instance=False))
     assert rc == 2
     assert "no_seat" in err.decode().splitlines()[-1] and "Traceback" not in err.decode()
+
+
+def test_a_waiting_npc_without_the_secret_is_refused_at_once(tmp_path, elevator_04):
+    async def play(url):
+        client = RemoteNPC(url, elevator_04, ReactiveController("npc_0"), secret="not-the-operators-secret")
+        return await client.run()  # no seat_wait_s: it would wait for ever on no_seat, never on the secret
+
+    with pytest.raises(ValueError, match="npc_not_allowed"):
+        asyncio.run(serve_and(tmp_path, play, open_instance=False))
 
 
 def test_comity_npc_bad_input_is_an_error_not_a_traceback(capsys):
