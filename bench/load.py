@@ -299,7 +299,7 @@ def _start_server(
 ) -> tuple[subprocess.Popen, int]:
     serve = ["-m", "comity", "serve"] if mode == "shared" else [str(Path(__file__).with_name("naive_broadcast.py"))]
     cmd = [sys.executable, *serve, "--port", "0", "--tick-hz", str(hz), "--log-dir", log_dir]
-    cmd += ["--scenario", scenario, "--grace", "5"]
+    cmd += ["--scenario", scenario, "--grace", "5", "--npc", "scripted", "--quiet"]  # as measured: scripted NPC
     cmd += ["--max-instances-per-address", "0", "--hello-rate", "0"]  # every client comes from 127.0.0.1
     for s in sets:
         cmd += ["--set", s]

@@ -129,7 +129,7 @@ def _summary(recs: list[dict[str, Any]]) -> dict[str, float]:
     return {
         "n": len(recs),
         "joint": _mean([r["joint_success"] for r in recs]),
-        "reward": _mean([r["reward"] for r in recs]),
+        "reward": _mean([r["team_reward"] for r in recs]),
         "modelled_return": _mean([r.get("modelled_return") for r in recs]),
         "bumps": _mean([r.get("npc_bumps") for r in recs]),
         "choke": _mean([r.get("choke_ticks") for r in recs]),

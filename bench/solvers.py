@@ -60,12 +60,12 @@ from solvers_ref import (  # noqa: E402
 
 MODELS = [
     ("Tiger", "benchmarks/Tiger.pomdp"),
-    ("tiger-2", "models/teleporting-tiger-2.pomdp"),
-    ("tiger-6", "models/teleporting-tiger-6.pomdp"),
-    ("elev-10", "models/elevator-noise10.pomdp"),
-    ("elev-20", "models/elevator-noise20.pomdp"),
-    ("elev-30", "models/elevator-noise30.pomdp"),
-    ("elev-40", "models/elevator-noise40.pomdp"),
+    ("tiger-2", "seed/teleporting-tiger-2.pomdp"),
+    ("tiger-6", "seed/teleporting-tiger-6.pomdp"),
+    ("elev-10", "seed/elevator-noise10.pomdp"),
+    ("elev-20", "seed/elevator-noise20.pomdp"),
+    ("elev-30", "seed/elevator-noise30.pomdp"),
+    ("elev-40", "seed/elevator-noise40.pomdp"),
     ("Hallway", "benchmarks/Hallway.pomdp"),
     ("Hallway2", "benchmarks/Hallway2.pomdp"),
     ("Tag", "benchmarks/TagAvoid.pomdp"),
@@ -324,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wall", action="store_true", help="wall-clock time limits instead of CPU time")
     p.add_argument("--sarsop", metavar="PATH", help="the C++ SARSOP's pomdpsol (default: pomdpsol on PATH)")
     p.add_argument("--episodes", type=int, default=400, help="simulated episodes per bound check (0: none)")
-    p.add_argument("--shared", metavar="DIR", help="the shared/ folder of models (default: beside the repository)")
+    p.add_argument("--models-dir", metavar="DIR", help="a folder with benchmarks/ and seed/ model files (default: the repository's models/)")
     p.add_argument("--peer-worker", nargs=3, metavar=("PEER", "MODEL", "BUDGET"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if not args.wall:
@@ -344,8 +344,8 @@ def main(argv: list[str] | None = None) -> int:
         models = [(n, r) for n, r in models if n in args.models]
     peers = () if args.no_peers else PEERS
     exe = find_pomdpsol(args.sarsop)
-    if args.shared:
-        solvers_ref.SHARED = Path(args.shared)
+    if args.models_dir:
+        solvers_ref.SHARED = Path(args.models_dir)
     head = f"{'model':<10} {'solver':<16}" + "".join(f"{f'after {b:g} s':>22}" for b in budgets)
     clock = "wall-clock seconds" if args.wall else "CPU seconds, one core"
     print(f"value at the initial belief, lower/upper bound, after {clock}; {_load()}")

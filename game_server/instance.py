@@ -19,11 +19,14 @@ Rules of this module:
   ``internal_error`` in its footer and every client closed with a reason.
 - A log that cannot be written (a full disk) ends the episode cleanly: clients are
   closed with 1011 and the reason, and ``on_log_failure`` tells the server.
+- :attr:`Instance.watch` hears seat changes, phase changes and the outcome
+  (``comity serve`` prints them); an exception in it never reaches the tick.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import dataclasses
 import logging
 import time
@@ -110,6 +113,9 @@ class Instance:
         self.config = config
         self.phase = Phase.WAITING
         self.stats = TickStats()
+        #: ``watch(instance, event, detail)`` hears seat changes (``seat``), phase changes
+        #: (``phase``) and the outcome (``ended``); ``comity serve`` prints them. Never raises into the tick.
+        self.watch: Callable[[Instance, str, dict[str, Any]], None] | None = None
         self.observers: list[Member] = []
         self.log: SessionLog | None = None
         self.outcome: Any = None
@@ -189,18 +195,19 @@ class Instance:
         common = protocol.encode_state_common(shared, [])
         return protocol.encode_state_for(common, seat.agent_id if seat else None, None)
 
-    def take_seat(self, seat: Seat, member: Member, name: str) -> str:
+    def take_seat(self, seat: Seat, member: Member, name: str, controller: str | None = None) -> str:
         """Give ``seat`` to a newly connected client.
 
         Args:
             seat: a seat from :meth:`free_seat`.
             member: the connection.
             name: the display name.
+            controller: what drives the client, as its ``hello`` says (logged with the seat).
 
         Returns:
             The seat's new token.
         """
-        token = self.seat_table.take(seat, member, name)
+        token = self.seat_table.take(seat, member, name, controller)
         self._notices.append(f"{name} joined as {seat.agent_id}")
         self._maybe_start()
         return token
@@ -222,11 +229,18 @@ class Instance:
         """The seat a token holds here, if any."""
         return self.seat_table.seat_of_token(token)
 
+    def _tell(self, event: str, **detail: Any) -> None:
+        """Tell :attr:`watch` about ``event``; an exception in it is swallowed (an onlooker never breaks an episode)."""
+        if self.watch is not None:
+            with contextlib.suppress(Exception):
+                self.watch(self, event, detail)
+
     def _seat_changed(self, seat: Seat, what: str) -> None:
+        self._tell("seat", seat=seat.agent_id, what=what, name=seat.name, kind=seat.kind.value)
         self._write(
             SeatRecord(
                 int(self.world.tick), seat.agent_id, what, seat.participant, self.seat_table.controller_kind(seat)
-            )  # type: ignore[arg-type]
+            )
         )
 
     # ------------------------------------------------------------ requests from connections
@@ -277,6 +291,16 @@ class Instance:
             self._on_log_failure(exc)
         self.close("log_failed", detail=f"the session log cannot be written ({exc.strerror or exc})")
 
+    def _conditions(self) -> dict[str, Any]:
+        """The logged conditions; a remote NPC's own controller kind replaces the bare ``remote``."""
+        cond = dict(self.config.conditions)
+        kind = self.seat_table.remote_npc_kind()
+        if kind is not None:
+            cond["npc_client"] = kind
+            if cond.get("npc") == "remote":
+                cond["npc"] = f"remote:{kind}"
+        return cond
+
     def _open_log(self) -> None:
         if self.config.log_dir is None:
             return
@@ -291,7 +315,7 @@ class Instance:
                     seed=self.seed,
                     instance=self.id,
                     tick_hz=self.config.tick_hz,
-                    conditions=dict(self.config.conditions),
+                    conditions=self._conditions(),
                     versions=dict(software_versions()),
                     seats={
                         s.agent_id: {
@@ -314,6 +338,7 @@ class Instance:
 
     def _go(self, event: str) -> Phase:
         self.phase = next_phase(self.phase, event, f"instance {self.id}")
+        self._tell("phase", step=event, phase=self.phase.name.lower())
         return self.phase
 
     def _maybe_start(self) -> None:
@@ -436,6 +461,7 @@ class Instance:
         self._go("end")
         self._ended_at = time.monotonic()
         self._take_outcome()
+        self._tell("ended", outcome=self.outcome, metrics=self.metrics)
         for seat in self.seat_table:
             if seat.member is not None:
                 questions = self.config.questionnaire if self.questionnaire.asked(seat) else ()

@@ -99,6 +99,8 @@ class Lobby:
         #: instances forgotten by :meth:`prune`, by the phase they ended in (always ``closed``)
         self.retired_count = 0
         self._counter = itertools.count(1)
+        #: passed to every new instance as :attr:`Instance.watch` (``comity serve``'s console)
+        self.watch: Callable[[Instance, str, dict[str, Any]], None] | None = None
 
     def log_failed(self, exc: OSError) -> None:
         """An instance could not write its log: refuse new episodes until a probe write works."""
@@ -162,6 +164,7 @@ class Lobby:
             on_log_failure=self.log_failed,
         )
         inst.opened_by = address
+        inst.watch = self.watch
         self.instances[inst.id] = inst
         inst.start_task()
         return inst
@@ -215,7 +218,7 @@ class Lobby:
         for inst in candidates:
             seat = inst.free_seat(hello.role)
             if seat is not None:
-                return inst, seat, inst.take_seat(seat, member, hello.name)
+                return inst, seat, inst.take_seat(seat, member, hello.name, hello.controller)
         if target is not None or hello.role == "npc":
             where = f"instance {target.id}" if target else "any instance"
             raise JoinError("no_seat", f"field 'role': no free {hello.role} seat in {where}", "role")

@@ -105,6 +105,8 @@ class Hello:
     instance: str | None = None
     #: the server's NPC secret (needed for role ``npc`` without a token)
     secret: str | None = None
+    #: what drives the client (``comity npc`` sends its controller kind); the session log records it
+    controller: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -371,7 +373,14 @@ def parse_client(text: str | bytes) -> ClientMessage:
     _check_text(obj)
     kind = obj["type"]
     if kind == "hello":
-        return Hello(obj["name"], obj.get("token"), obj.get("role", "player"), obj.get("instance"), obj.get("secret"))
+        return Hello(
+            obj["name"],
+            obj.get("token"),
+            obj.get("role", "player"),
+            obj.get("instance"),
+            obj.get("secret"),
+            obj.get("controller"),
+        )
     if kind == "act":
         return Act(obj["action"])
     if kind == "say":

@@ -61,6 +61,8 @@ class SeatTable:
         self._on_change = on_change
         self._notice = notice
         self.seats: dict[str, Seat] = {}
+        #: seat -> the controller its client said drives it (``hello.controller``), while that client holds it
+        self.client_controllers: dict[str, str] = {}
         for agent in world.agent_ids:
             role = str(world.roles[agent])
             kind = config.seats.get(agent) or self._default_kind(role)
@@ -114,10 +116,21 @@ class SeatTable:
                 return seat
         return None
 
-    def take(self, seat: Seat, member: Member, name: str) -> str:
-        """Give ``seat`` to a newly connected client; returns its new token."""
+    def take(self, seat: Seat, member: Member, name: str, controller: str | None = None) -> str:
+        """Give ``seat`` to a newly connected client; returns its new token.
+
+        Args:
+            seat: a free seat.
+            member: the connection.
+            name: the display name.
+            controller: what drives the client, as its ``hello`` says (``None``: it did not say).
+        """
         seat.member = member
         seat.name = name
+        if controller:
+            self.client_controllers[seat.agent_id] = controller
+        else:
+            self.client_controllers.pop(seat.agent_id, None)
         seat.token = secrets.token_urlsafe(18)
         seat.participant = "P-" + secrets.token_hex(4)
         seat.held_until = None
@@ -184,8 +197,18 @@ class SeatTable:
         return [s.member for s in self.seats.values() if s.member is not None]
 
     def controller_kind(self, seat: Seat) -> str:
-        """``client``, ``local`` or ``none``: what drives the seat now (logged)."""
-        return "client" if seat.member else ("local" if seat.controller else "none")
+        """What drives the seat now (logged): ``client`` (``client:KIND`` if the client said), ``local`` or ``none``."""
+        if seat.member:
+            kind = self.client_controllers.get(seat.agent_id)
+            return f"client:{kind}" if kind else "client"
+        return "local" if seat.controller else "none"
+
+    def remote_npc_kind(self) -> str | None:
+        """The controller kind a client holding an NPC seat said it runs, or ``None``."""
+        for seat in self.seats.values():
+            if seat.role == "npc" and seat.member is not None and seat.agent_id in self.client_controllers:
+                return self.client_controllers[seat.agent_id]
+        return None
 
     # ------------------------------------------------------------ driving seats
 

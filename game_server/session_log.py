@@ -209,13 +209,17 @@ class TickRecord:
 
 @dataclass(frozen=True, slots=True)
 class SeatRecord:
-    """A seat changed hands (``join``, ``rejoin``, ``drop``, ``bye``, ``expired``)."""
+    """A seat changed hands (``join``, ``rejoin``, ``drop``, ``bye``, ``expired``).
+
+    ``controller`` is ``client`` (``client:KIND`` when the client's hello named its
+    controller), ``local`` or ``none``.
+    """
 
     tick: int
     seat: str
     event: str
     participant: str | None
-    controller: Literal["client", "local", "none"]
+    controller: str
     kind: Literal["seat"] = "seat"
 
 

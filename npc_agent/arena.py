@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -38,6 +37,7 @@ from game_server.world import World
 from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyController, prepare
 from npc_agent.factory import npc_controller
 from npc_agent.population import fill_seats
+from npc_agent.progress import ProgressLine
 from npc_agent.shield import choke_cells, social_events
 from npc_agent.tracking import score_track
 from scenarios.people_model import people_model_info
@@ -48,7 +48,15 @@ if TYPE_CHECKING:
     from scenarios.loader import Scenario
     from scenarios.world_spec import WorldSpec
 
-__all__ = ["ArenaConfig", "BACKENDS", "episode_seed", "play_arena_episode", "prepare_plans", "run_arena"]
+__all__ = [
+    "ArenaConfig",
+    "BACKENDS",
+    "episode_seed",
+    "play_arena_episode",
+    "prepare_plans",
+    "ray_init_options",
+    "run_arena",
+]
 
 BACKENDS = ("local", "ray")
 
@@ -176,8 +184,8 @@ def play_arena_episode(
         keep_series: include the per-tick posterior series in the record.
 
     Returns:
-        ``{kind, index, seed, npc_success, people_success, joint_success, reward,
-        episode_s, npc_goal_s, ticks_blocking, ticks_blocked, deadlock, reason,
+        ``{kind, index, seed, success, person_success, joint_success, team_reward,
+        seconds, time_to_goal_s, npc_ticks_blocking, npc_ticks_blocked, deadlock, reason,
         intentions, profile, decisions, resyncs, npc_bumps, choke_ticks, tracking,
         people_types}``: ``resyncs`` counts the NPC's belief updates resynchronised after
         an observation of zero probability under its model; ``npc_bumps`` and
@@ -257,14 +265,14 @@ def play_arena_episode(
         "kind": kind,
         "index": index,
         "seed": seed,
-        "npc_success": bool(me["goal_reached"]),
-        "people_success": bool(all(a["goal_reached"] for a in people)),
+        "success": bool(me["goal_reached"]),
+        "person_success": bool(all(a["goal_reached"] for a in people)),
         "joint_success": bool(me["goal_reached"] and all(a["goal_reached"] for a in people)),
-        "reward": float(sum(a["reward"] for a in agents.values())),
-        "episode_s": world.tick / hz,
-        "npc_goal_s": me["tick_reached"] / hz if me["goal_reached"] and me["tick_reached"] is not None else None,
-        "ticks_blocking": int(metrics["agents"][npc_id]["ticks_blocking"]),
-        "ticks_blocked": int(metrics["agents"][npc_id]["ticks_blocked"]),
+        "team_reward": float(sum(a["reward"] for a in agents.values())),
+        "seconds": world.tick / hz,
+        "time_to_goal_s": me["tick_reached"] / hz if me["goal_reached"] and me["tick_reached"] is not None else None,
+        "npc_ticks_blocking": int(metrics["agents"][npc_id]["ticks_blocking"]),
+        "npc_ticks_blocked": int(metrics["agents"][npc_id]["ticks_blocked"]),
         "deadlock": bool(metrics["episode"]["deadlock"]),
         "reason": outcome["reason"],
         "intentions": intentions,
@@ -302,13 +310,27 @@ def _run_task(task: tuple[str, int, int]) -> dict[str, Any]:
     )
 
 
+def ray_init_options(workers: int, environ: Mapping[str, str]) -> dict[str, Any]:
+    """The arguments of ``ray.init`` for the arena's Ray backend.
+
+    With ``RAY_ADDRESS`` set (``auto``, ``ray://HOST:10001`` or a GCS ``HOST:PORT``) the
+    arena joins that cluster and uses the CPUs it has: Ray refuses ``num_cpus`` (and a
+    dashboard) when connecting to an existing cluster. Without it, a local cluster of
+    ``workers`` CPUs is started for the run.
+    """
+    address = (environ.get("RAY_ADDRESS") or "").strip()
+    if address:
+        return {"address": address, "log_to_driver": False}
+    return {"num_cpus": workers, "include_dashboard": False, "log_to_driver": False}
+
+
 def _run_ray(tasks: list[tuple[str, int, int]], state: tuple, workers: int, tick: Callable[[], None]) -> list[dict]:
     try:
         import ray
     except ImportError:
         raise ValueError("--backend ray: ray is not installed (pip install 'comity[ray]')") from None
     if not ray.is_initialized():
-        ray.init(address=os.environ.get("RAY_ADDRESS"), num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        ray.init(**ray_init_options(workers, os.environ))
     state_ref = ray.put(state)
 
     @ray.remote
@@ -368,13 +390,13 @@ def run_arena(
     tasks = [(k, i, episode_seed(config.seed, i)) for k in config.npcs for i in range(config.episodes)]
     total = len(tasks)
     count = [0]
+    line = ProgressLine(f"arena {sc.name}", enabled=progress, width=80)
 
     def tick() -> None:
         count[0] += 1
         n = count[0]
-        if progress and (n == total or n % max(1, total // 50) == 0):
-            bar = "#" * (30 * n // total)
-            print(f"\rarena {sc.name}: [{bar:<30}] {n}/{total} episodes", end="", file=sys.stderr, flush=True)
+        if n == total or n % max(1, total // 50) == 0:
+            line(f"[{'#' * (30 * n // total):<30}] {n}/{total} episodes", force=n == total)
 
     state = (sc, dict(plans), config.players, config.log_dir, config.keep_series)
     out: list[dict[str, Any]] = []
@@ -393,8 +415,7 @@ def run_arena(
             for f in as_completed(futs):
                 out.append(f.result())
                 tick()
-    if progress:
-        print(file=sys.stderr)
+    line.end()
     order = {k: j for j, k in enumerate(config.npcs)}
     out.sort(key=lambda r: (order[r["kind"]], r["index"]))
     return out

@@ -41,6 +41,10 @@ if TYPE_CHECKING:
 __all__ = ["RemoteNPC", "ShadowWorld"]
 
 
+class _NoSeat(Exception):
+    """The server has no free NPC seat yet (its ``no_seat`` error before a welcome)."""
+
+
 class ShadowWorld:
     """A World kept in step with the server's ``state`` frames.
 
@@ -109,6 +113,13 @@ class RemoteNPC:
         seed: seed of the shadow world's observation noise and the controller's generator.
         timeout: seconds to wait for the welcome.
         secret: the server's NPC secret (printed by ``comity serve``), sent in ``hello``.
+        kind: the controller's kind (``pogsmdp`` ...), sent in ``hello`` so the session log
+            records which controller drove the NPC.
+        seat_wait_s: while the server has no free NPC seat (no person has joined yet),
+            ask again every ``retry_s`` for this long (``None``: until a seat comes);
+            0 fails at once.
+        retry_s: seconds between asks for a seat.
+        on_wait: called once with the server's message when the NPC starts waiting.
     """
 
     def __init__(
@@ -121,9 +132,17 @@ class RemoteNPC:
         seed: int = 0,
         timeout: float = 10.0,
         secret: str | None = None,
+        kind: str | None = None,
+        seat_wait_s: float | None = None,
+        retry_s: float = 1.0,
+        on_wait: Any = None,
     ) -> None:
         self.url = url
         self.secret = secret
+        self.kind = kind
+        self.seat_wait_s = seat_wait_s
+        self.retry_s = retry_s
+        self.on_wait = on_wait
         self.scenario = scenario
         self.controller = controller
         self.name = name
@@ -138,7 +157,7 @@ class RemoteNPC:
         self.ended_tick: int | None = None
 
     async def run(self) -> protocol.EpisodeEnd | None:
-        """Connect, play until ``episode_end``, say bye.
+        """Connect (waiting for a free NPC seat), play until ``episode_end``, say bye.
 
         Returns:
             The ``episode_end`` message, or ``None`` if the connection closed first
@@ -147,20 +166,38 @@ class RemoteNPC:
             the socket before its ``episode_end`` frame goes out).
 
         Raises:
-            ValueError: if the server refuses the NPC (an ``error`` before the welcome)
-                or runs another scenario.
+            ValueError: if the server refuses the NPC (an ``error`` before the welcome; for
+                ``no_seat`` only once ``seat_wait_s`` has passed) or runs another scenario.
             OSError, websockets.exceptions.InvalidHandshake: if the server cannot be reached.
         """
+        loop = asyncio.get_running_loop()
+        start = loop.time()
+        told = False
+        while True:
+            try:
+                return await self._play()
+            except _NoSeat as exc:
+                if self.seat_wait_s is not None and loop.time() - start >= self.seat_wait_s:
+                    raise ValueError(f"the server refused the NPC: no_seat: {exc}") from None
+                if not told and self.on_wait is not None:
+                    self.on_wait(str(exc))
+                told = True
+                await asyncio.sleep(self.retry_s)
+
+    async def _play(self) -> protocol.EpisodeEnd | None:
         from websockets.asyncio.client import connect
         from websockets.exceptions import ConnectionClosed
 
         rng = np.random.default_rng([self.seed, 7])
         async with connect(self.url, open_timeout=self.timeout, compression=None) as ws:
-            await ws.send(protocol.encode(protocol.Hello(self.name, None, "npc", None, self.secret)))
+            hello = protocol.Hello(self.name, None, "npc", None, secret=self.secret, controller=self.kind)
+            await ws.send(protocol.encode(hello))
             shadow: ShadowWorld | None = None
             try:
                 async for frame in ws:
                     msg = protocol.parse_server(frame)
+                    if isinstance(msg, protocol.Error) and self.welcome is None and msg.code == "no_seat":
+                        raise _NoSeat(msg.message)
                     if isinstance(msg, protocol.Error) and self.welcome is None:
                         raise ValueError(f"the server refused the NPC: {msg.code}: {msg.message}")
                     if isinstance(msg, protocol.Welcome):

@@ -72,6 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "delay of the policy NPCs' models (default 0: the authored delays)",
     )
     parser.add_argument("--json", action="store_true", help="print the summary and records as JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr (preparing, the episode bar)")
     parser.add_argument("--plot", metavar="FILE.png", help="write a plot of the summary")
     parser.add_argument(
         "--track-plot", metavar="FILE.png", help="write the posterior on each person's true goal over time"
@@ -123,6 +124,12 @@ def run(args: argparse.Namespace) -> int:
         return _error(f"--players: {exc}")
     if not 0.0 <= args.unmodelled < 1.0:
         return _error(f"--unmodelled {args.unmodelled}: expected a weight in [0, 1)")
+    if args.plot or args.track_plot:
+        from game_server.analysis.plots import plots_unavailable
+
+        why = plots_unavailable()  # before any episode is played
+        if why is not None:
+            return _error(f"--{'plot' if args.plot else 'track-plot'}: {why}")
     if args.episodes < 1 or args.workers < 1:
         return _error("--episodes and --workers must be at least 1")
     try:
@@ -155,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
         keep_series=bool(args.track_plot),
     )
     try:
-        records = run_arena(cfg, scenario=sc)
+        records = run_arena(cfg, scenario=sc, progress=not args.quiet)
     except (ValueError, PlannerError) as exc:
         return _error(str(exc))
     summary = summarize(records)

@@ -33,7 +33,7 @@ def test_arena_results_do_not_depend_on_the_worker_count(elevator_04, elevator_p
 
 
 def test_arena_results_are_the_same_on_ray(elevator_04, elevator_plans):
-    pytest.importorskip("ray")
+    pytest.importorskip("ray", reason="needs the ray extra: pip install -e '.[ray]'")
     local = run_arena(config(episodes=3), scenario=elevator_04, plans=elevator_plans, progress=False)
     ray_ = run_arena(
         config(episodes=3, backend="ray", workers=2), scenario=elevator_04, plans=elevator_plans, progress=False
@@ -90,10 +90,10 @@ def test_paired_tests_use_discordant_pairs_and_signed_ranks():
             {
                 "kind": "a",
                 "index": i,
-                "reward": 100.0,
+                "team_reward": 100.0,
                 "joint_success": True,
-                "npc_success": True,
-                "people_success": True,
+                "success": True,
+                "person_success": True,
             }
         )
         ok = i < 2
@@ -101,17 +101,17 @@ def test_paired_tests_use_discordant_pairs_and_signed_ranks():
             {
                 "kind": "b",
                 "index": i,
-                "reward": 100.0 if ok else -20.0,
+                "team_reward": 100.0 if ok else -20.0,
                 "joint_success": ok,
-                "npc_success": ok,
-                "people_success": True,
+                "success": ok,
+                "person_success": True,
             }
         )
     (t,) = paired_tests(recs)
     assert t["joint_success"]["a_only"] == 8 and t["joint_success"]["b_only"] == 0
     assert t["joint_success"]["p"] == pytest.approx(2 / 2**8)
     assert t["wilcoxon_p"] < 0.05
-    assert t["people_success"]["p"] == 1.0
+    assert t["person_success"]["p"] == 1.0
 
 
 def test_intervals_cover_the_mean():
@@ -136,6 +136,23 @@ def test_comity_arena_prints_json_and_a_plot(tmp_path, capsys, monkeypatch, npc_
     assert "p_true" in out["records"][0]["tracking"]["player_0"]["goal_tracker"]
 
 
+def test_comity_arena_without_matplotlib_names_the_extra_before_playing(capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    assert main(["arena", "--npc", "reactive", "--episodes", "2", "--plot", "x.png"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'comity[plots]'" in err and "Traceback" not in err
+    assert "episodes" not in err  # refused before a single episode was played
+
+
+def test_comity_arena_quiet_writes_no_progress(capsys):
+    assert main(["arena", "--npc", "reactive", "--episodes", "2", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and "reactive" in captured.out
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -154,3 +171,41 @@ def test_comity_arena_bad_input_is_a_located_error(capsys, argv, message):
     err = capsys.readouterr().err
     assert err.startswith("comity arena: error:") and message in err
     assert "Traceback" not in err
+
+
+def test_ray_joins_an_existing_cluster_from_ray_address_without_sizing_it():
+    from npc_agent.arena import ray_init_options
+
+    assert ray_init_options(3, {}) == {"num_cpus": 3, "include_dashboard": False, "log_to_driver": False}
+    joined = ray_init_options(3, {"RAY_ADDRESS": "127.0.0.1:6379"})
+    assert joined == {"address": "127.0.0.1:6379", "log_to_driver": False}  # Ray refuses num_cpus here
+
+
+def test_comity_arena_on_an_existing_ray_cluster_gives_the_local_records(tmp_path, capsys):
+    """A cluster started here; ``comity arena --backend ray`` in another process joins it through RAY_ADDRESS."""
+    import os
+    import subprocess
+    import sys
+
+    ray = pytest.importorskip("ray", reason="needs the ray extra: pip install -e '.[ray]'")
+    argv = ["arena", "--npc", "reactive", "--episodes", "4", "--seed", "3", "--json", "--quiet"]
+    assert main(argv) == 0
+    local = json.loads(capsys.readouterr().out)["records"]
+    started = not ray.is_initialized()  # an earlier test's run may have started one in this process
+    if started:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        env = dict(os.environ, RAY_ADDRESS=ray.get_runtime_context().gcs_address)
+        out = subprocess.run(
+            [sys.executable, "-m", "comity", *argv, "--backend", "ray", "--workers", "2"],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=240,
+        )
+    finally:
+        if started:
+            ray.shutdown()
+    assert out.returncode == 0, out.stderr[-2000:]
+    remote = json.loads(out.stdout)["records"]
+    assert strip(remote) == strip(local)
