@@ -34,7 +34,6 @@ Times: solves use ``--time-limit`` seconds each (cached on disk, so a rerun is f
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import math
 import shutil
@@ -84,33 +83,12 @@ def fit_available() -> bool:
 def apply_model(scenario: Any, pm_path: Path) -> Any:
     """The scenario planning with the people model at ``pm_path`` (its world unchanged).
 
-    Uses ``scenarios.people_model.apply_people_model`` (helper M's loader) when it is
-    on this tree; until then an interim overlay of the file's ``events`` only (the
-    oracle's priors are the scenario's own), which this function says on stderr.
+    Raises:
+        scenarios.errors.ScenarioError: if the file is not a valid people model of the scenario.
     """
-    try:
-        from scenarios.people_model import apply_people_model, load_people_model
-    except ImportError:
-        return _interim_overlay(scenario, pm_path)
+    from scenarios.people_model import apply_people_model, load_people_model
+
     return apply_people_model(scenario, load_people_model(str(pm_path)))
-
-
-def _interim_overlay(scenario: Any, pm_path: Path) -> Any:
-    # INTERIM until scenarios.people_model lands on main (helper M): replaces the person
-    # events' delays only; delete when the loader is there.
-    from scenarios.durations import TimeBase
-    from scenarios.model_section import parse_delay
-    from scenarios.source import read_yaml
-
-    doc = read_yaml(pm_path)
-    events = doc.data.get("events") or {}
-    base = TimeBase(tick_hz=scenario.tick_hz, step_seconds=None)
-    new = {name: parse_delay(doc, raw, ("events", name), base) for name, raw in events.items()}
-    model = replace(
-        scenario.model, events=tuple(replace(e, delay=new.get(e.name, e.delay)) for e in scenario.model.events)
-    )
-    h = hashlib.sha256((scenario.content_hash + pm_path.read_text(encoding="utf-8")).encode()).hexdigest()
-    return replace(scenario, model=model, content_hash=h)
 
 
 def _same_delays(a: Any, b: Any) -> bool:
@@ -153,8 +131,6 @@ def _fit(sc: Any, players: str, n: int, seed: int, workdir: Path) -> Path | None
     _arena(sc, "reactive", {}, players, n, seed + LOG_SEED_OFFSET, "log", log_dir=str(logs))
     out = workdir / f"fit_{n}.yaml"
     cmd = [sys.executable, "-m", "comity", "fit", str(logs), "--scenario", sc.path, "--out", str(out)]
-    for k, v in sc.overrides.items():
-        cmd += ["--set", f"{k}={v}"]
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if res.returncode != 0:
         print(f"  comity fit failed ({res.returncode}): {res.stderr.strip()[:300]}", file=sys.stderr)
