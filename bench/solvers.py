@@ -324,7 +324,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--wall", action="store_true", help="wall-clock time limits instead of CPU time")
     p.add_argument("--sarsop", metavar="PATH", help="the C++ SARSOP's pomdpsol (default: pomdpsol on PATH)")
     p.add_argument("--episodes", type=int, default=400, help="simulated episodes per bound check (0: none)")
-    p.add_argument("--models-dir", metavar="DIR", help="a folder with benchmarks/ and seed/ model files (default: the repository's models/)")
+    p.add_argument(
+        "--models-dir",
+        metavar="DIR",
+        help="a folder with benchmarks/ and seed/ model files (default: the repository's models/)",
+    )
     p.add_argument("--peer-worker", nargs=3, metavar=("PEER", "MODEL", "BUDGET"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if not args.wall:
