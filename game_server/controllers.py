@@ -40,11 +40,13 @@ Factories come from two places:
   nothing another entry point would pull in).
 
 Building on the contract: a people model (an overlay of fitted person behaviour
-the NPC plans with) travels in ``ControllerContext.people_model`` and the NPC
-factory compiles with it; a population of scripted players is a set of names (or
-factories registered by kind) per seat; a persistent world that hands a seat to a
-scenario's policy when an encounter starts builds the controller with that
-scenario in the context and gives it the encounter's ``World``.
+the NPC plans with) is applied to the scenario before it goes into the context
+(:func:`scenarios.people_model.apply_people_model`: the result records it as
+``scenario.people_model`` and has its own content hash, so plans are cached apart),
+so the NPC factory compiles what it is given; a population of scripted players is a
+set of names (or factories registered by kind) per seat; a persistent world that
+hands a seat to a scenario's policy when an encounter starts builds the controller
+with that scenario in the context and gives it the encounter's ``World``.
 
 **Seat filling** (:class:`SeatControllers`): a server instance (or a study
 condition) is given the controller names for its NPC seats and its other seats,
@@ -110,16 +112,13 @@ class ControllerContext:
     Attributes:
         seat: the agent id of the seat it will play (``npc_0``).
         scenario: the loaded :class:`scenarios.loader.Scenario` whose world the seat
-            plays (``None`` where the caller has only a world spec: kinds that need a
+            plays and a policy NPC plans with (with a people model already applied, if
+            any; ``None`` where the caller has only a world spec: kinds that need a
             model then refuse to build).
-        people_model: the people model the NPC plans with instead of the scenario's
-            authored person behaviour (``None``: the authored model). Policy factories
-            refuse one they cannot use rather than ignore it.
     """
 
     seat: str
     scenario: Scenario | None = None
-    people_model: object | None = None
 
 
 #: ``factory(name, context) -> controller``: builds a controller from its full name (``scripted:polite``).
@@ -198,18 +197,17 @@ class SeatControllers:
             ``None``: no local NPC (a remote NPC or a person connects with role npc; an
             NPC seat set to be played locally then gets ``scripted``).
         scripted: the controller name for every other seat no person takes.
-        scenario: the loaded scenario the instances play (for :class:`ControllerContext`).
-        people_model: the people model the NPC plans with (``None``: the authored one).
+        scenario: the loaded scenario the instances play (for :class:`ControllerContext`;
+            with the people model the NPC plans with applied, if any).
     """
 
     npc: str | None = "scripted:polite"
     scripted: str = "scripted:polite"
     scenario: Scenario | None = None
-    people_model: object | None = None
 
     def context(self, seat: str) -> ControllerContext:
         """The context a controller for ``seat`` is built with."""
-        return ControllerContext(seat, self.scenario, self.people_model)
+        return ControllerContext(seat, self.scenario)
 
     def build(self, seat: str, role: str, *, npc_only: bool = False) -> Controller | None:
         """A fresh controller for ``seat`` (of ``role``), by name.

@@ -110,8 +110,8 @@ def plan_for(
 
     A cache, not a registry: the key is the scenario's content hash, the kind and the
     exact options, and the value is what :func:`npc_agent.controller.prepare` returns
-    for them (itself cached on disk), so a second call costs nothing. (Planning with a
-    people model will add the model's own hash to this key and to the disk cache's.)
+    for them (itself cached on disk), so a second call costs nothing. A scenario with a
+    people model applied has its own content hash, so its plans are kept apart.
 
     Args:
         kind: a policy kind.
@@ -140,7 +140,7 @@ def npc_controller(
 
     Args:
         name: ``pogsmdp[:OPTIONS]``, ``pomdp[...]``, ``mdp[...]`` or ``reactive[:PRESET]``.
-        context: the seat, the scenario it plays and the people model.
+        context: the seat and the scenario it plays (with any people model applied).
         plans: plans already prepared by kind (the arena's); a bare policy kind found
             there uses it, anything else is prepared by :func:`plan_for`.
 
@@ -148,9 +148,8 @@ def npc_controller(
         The controller.
 
     Raises:
-        ValueError: if the name does not parse, a policy kind has no scenario in the
-            context, or the context carries a people model (planning with one is not
-            built yet; it is refused rather than ignored).
+        ValueError: if the name does not parse, or a policy kind has no scenario in the
+            context.
         planner.core.errors.ModelError: if compiling or solving fails.
     """
     kind, options, preset = parse_name(name)
@@ -161,8 +160,6 @@ def npc_controller(
             f"seat {context.seat!r}: controller {name!r} needs the scenario it plays "
             "(build it with a ControllerContext that has one, not from a bare world spec)"
         )
-    if context.people_model is not None:
-        raise ValueError(f"seat {context.seat!r}: controller {name!r} cannot plan with a people model yet")
     if options is None and plans is not None and kind in plans:
         return PolicyController(plans[kind], context.seat)
     return PolicyController(plan_for(kind, context.scenario, options or PlanOptions()), context.seat)

@@ -11,6 +11,7 @@ from game_server.world import Action, World
 from npc_agent.controller import PlanOptions, PolicyController, ReactiveController
 from npc_agent.factory import npc_controller, parse_name, plan_for
 from scenarios.loader import load_scenario
+from scenarios.people_model import apply_people_model, load_people_model_text
 
 
 def _name(kind: str, o: PlanOptions) -> str:
@@ -49,9 +50,19 @@ def test_a_policy_kind_without_a_scenario_in_its_context_is_refused_naming_the_s
         build_controller("pogsmdp", ControllerContext("npc_0"))
 
 
-def test_a_people_model_is_refused_rather_than_ignored(elevator_04):
-    with pytest.raises(ValueError, match="people model"):
-        build_controller("pogsmdp", ControllerContext("npc_0", elevator_04, people_model={"fitted": True}))
+PEOPLE = """people_model: 1
+scenario: elevator
+events:
+  passenger_exits: {dist: lognormal, mean: 5 s, cv: 0.7}
+"""
+
+
+def test_a_people_model_reaches_the_plan_through_the_scenario_in_the_context(elevator_04, plan_options, npc_cache):
+    fitted = apply_people_model(elevator_04, load_people_model_text(PEOPLE, "people.yaml"))
+    assert fitted.content_hash != elevator_04.content_hash
+    plan_for("pogsmdp", fitted, plan_options, cache=npc_cache, quiet=True)
+    npc = build_controller(_name("pogsmdp", plan_options), ControllerContext("npc_0", fitted))
+    assert npc.plan.content_hash == fitted.content_hash
 
 
 def test_the_arena_hands_its_prepared_plans_to_a_bare_kind(elevator_04, elevator_plans):
