@@ -117,8 +117,9 @@ class Sawtooth:
         self._recent = np.zeros((rebuild_every, self.S))  # indicator rows of unindexed points
         self._indptr_arr = np.zeros(1, dtype=np.int64)
         # Dense support indicators of the points (small models): candidates by BLAS.
+        # None when the model is too large for them (the state-to-points index is used).
         self._dense_ok = self.S <= _DENSE_MAX_STATES
-        self._ind = np.zeros((64, self.S)) if self._dense_ok else None
+        self._ind: np.ndarray | None = np.zeros((64, self.S)) if self._dense_ok else None
 
     # ---------------------------------------------------------------- points
     @property
@@ -161,12 +162,13 @@ class Sawtooth:
         self._lens[self._n] = k
         self._delta[self._n] = min(0.0, value - float(self.Vc[supp] @ belief[supp]))
         self._recent[self._n - self._indexed, supp] = 1.0
-        if self._dense_ok:
-            if self._n >= self._ind.shape[0]:
-                W = np.zeros((2 * self._ind.shape[0], self.S))
-                W[: self._n] = self._ind[: self._n]
-                self._ind = W
-            self._ind[self._n, supp] = 1.0
+        ind = self._ind
+        if ind is not None:
+            if self._n >= ind.shape[0]:
+                W = np.zeros((2 * ind.shape[0], self.S))
+                W[: self._n] = ind[: self._n]
+                self._ind = ind = W
+            ind[self._n, supp] = 1.0
         self._n += 1
         if self._n - self._indexed >= self._rebuild_every:
             self._rebuild()
@@ -217,7 +219,7 @@ class Sawtooth:
         Qd[rowid, cols] = vals
         rows_l: list[np.ndarray] = []
         pts_l: list[np.ndarray] = []
-        if self._dense_ok:
+        if self._ind is not None:
             # points with no support state where the query is zero
             outside = self._ind[:n] @ (Qd <= 0.0).T  # (n, m)
             cc, rr = np.nonzero(outside == 0.0)

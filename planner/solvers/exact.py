@@ -23,12 +23,12 @@ import time
 
 import numpy as np
 
-from planner.core.errors import ModelError
+from planner.core.errors import ModelError, PlannerBug
 from planner.core.interfaces import Progress, SolveResult
 from planner.core.policy import AlphaVectorPolicy
 from planner.core.pomdp import POMDP
 from planner.solvers.mdp import blind_lower_bound
-from planner.solvers.model import prepare, require_discounted
+from planner.solvers.model import Prepared, prepare, require_discounted
 from planner.solvers.result import finish
 
 __all__ = ["IncrementalPruningSolver", "prune"]
@@ -83,7 +83,7 @@ def prune(
     if K <= 1:
         return alphas, actions
     # pointwise dominance: j dominated if some other i >= j everywhere
-    ge = (alphas[:, None, :] >= alphas[None, :, :] - tol).all(axis=2)  # ge[i, j]: i >= j
+    ge = np.asarray((alphas[:, None, :] >= alphas[None, :, :] - tol).all(axis=2))  # ge[i, j]: i >= j
     np.fill_diagonal(ge, False)
     # j is dominated by i unless they are equal within tol, when the first one stays
     lower_index = np.tri(K, K, -1, dtype=bool)  # [i, j]: i < j
@@ -154,8 +154,11 @@ class IncrementalPruningSolver:
             warm = PerseusSolver(seed=self.seed, n_beliefs=300).solve(
                 pomdp, time_limit=min(2.0, self.warm_start * time_limit), precision=precision
             )
-            V0 = np.vstack([V0, warm.policy.alphas])
-            Va0 = np.concatenate([Va0, warm.policy.alpha_actions])
+            wp = warm.policy
+            if not isinstance(wp, AlphaVectorPolicy):
+                raise PlannerBug(f"ip warm start: Perseus returned a {type(wp).__name__}, not an AlphaVectorPolicy")
+            V0 = np.vstack([V0, wp.alphas])
+            Va0 = np.concatenate([Va0, wp.alpha_actions])
         V, Va = prune(V0, Va0, grid)
         b0 = prep.initial
         # per (a, o) the (S, S) matrix M[a][o], dense (tiny models)
@@ -206,12 +209,13 @@ class IncrementalPruningSolver:
         )
 
     def _backup(
-        self, prep, M: np.ndarray, V: np.ndarray, grid: np.ndarray, deadline: float
+        self, prep: Prepared, M: np.ndarray, V: np.ndarray, grid: np.ndarray, deadline: float
     ) -> tuple[np.ndarray, np.ndarray]:
         A, Z, g = prep.A, prep.Z, prep.discount
-        all_v, all_a = [], []
+        all_v: list[np.ndarray] = []
+        all_a: list[np.ndarray] = []
         for a in range(A):
-            acc = None
+            acc: np.ndarray | None = None
             for o in range(Z):
                 G = prep.R[a][None, :] / Z + g * (V @ M[a, o].T)  # (K, S): row k = R/Z + g M @ alpha_k
                 G, _ = prune(G, np.full(G.shape[0], a), grid, deadline=deadline)
@@ -220,6 +224,8 @@ class IncrementalPruningSolver:
                 else:
                     cross = (acc[:, None, :] + G[None, :, :]).reshape(-1, acc.shape[1])
                     acc, _ = prune(cross, np.full(cross.shape[0], a), grid, deadline=deadline)
+            if acc is None:  # Z >= 1: prepare() cannot build a model without observations
+                raise PlannerBug(f"ip backup: action {a} has no observations (Z = {Z})")
             all_v.append(acc)
             all_a.append(np.full(acc.shape[0], a))
         return prune(np.vstack(all_v), np.concatenate(all_a), grid, deadline=deadline)
