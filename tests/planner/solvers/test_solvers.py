@@ -24,6 +24,14 @@ REFERENCE = {
     "seed/elevator-noise10.pomdp": 22.778,
     "seed/elevator-noise40.pomdp": 17.11,
 }
+
+
+def _rounding(ref: float) -> float:
+    """Half a unit of the last digit a reference value is given to (19.37 -> 0.005)."""
+    decimals = len(repr(ref).partition(".")[2])
+    return 0.5 * 10.0**-decimals
+
+
 SMALL = [
     "benchmarks/Tiger.pomdp",
     "seed/teleporting-tiger-2.pomdp",
@@ -127,7 +135,7 @@ def test_mdp_and_fib_upper_bounds_lie_above_the_optimum_and_fib_is_tighter(rel):
 def test_sarsop_bounds_bracket_the_optimum_at_any_time(rel):
     r = get_solver("sarsop").solve(model(rel), time_limit=0.5)
     ref = REFERENCE[rel]
-    tol = 1e-3 if rel != "seed/elevator-noise40.pomdp" else 1e-2  # the README rounds it to 17.11
+    tol = _rounding(ref) + 1e-4  # the references are the READMEs' rounded figures (Tiger's optimum is 19.3713...)
     assert r.value_lower <= ref + tol
     assert r.value_upper >= ref - tol
     lows = [h[1] for h in r.history]
