@@ -365,9 +365,13 @@ def _zone_scenario(doc: YamlDoc, p: FieldReader, zp: tuple, z: dict) -> Scenario
     try:
         return load_scenario(target, overrides)
     except ScenarioError as e:
-        if e.file in (name, str(target)) and not e.line:  # not found, or a bad override: locate in the town
-            raise p.err(zp + ("set",) if e.path.startswith("parameters") else zp + ("scenario",), e.message) from None
-        raise
+        if e.line:  # an error inside the scenario file names that file
+            raise
+        if e.path.startswith("parameters."):  # a bad override: located at the town's `set:` entry
+            key = e.path.split(".", 1)[1]
+            at = zp + ("set", key) if key in z.get("set", {}) else zp + ("set",)
+            raise ScenarioError(doc.file, *doc.where(at), ".".join(map(str, zp + ("set",))), e.message) from None
+        raise p.err(zp + ("scenario",), e.message) from None
 
 
 def _ticks(p: FieldReader, path: tuple, raw: Any, tick_hz: float) -> int:

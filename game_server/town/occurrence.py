@@ -1,0 +1,327 @@
+"""One occurrence of a zone's encounter: the scenario's own :class:`~game_server.world.World`, started where people stand.
+
+An occurrence is built when a zone's trigger fires (:mod:`game_server.town.world`).
+Its rules are the scenario's, unchanged: the occurrence holds a ``World`` of the
+zone's scenario and steps it at the scenario's tick rate; the town only decides
+who sits in which seat and where they stand when it starts:
+
+* every *cast* seat (a town person or NPC) starts on the cell that person stands on
+  (in the scenario map's coordinates), not at the scenario's spawn;
+* every seat nobody in the town takes is an *extra* (the lift's passenger, the
+  shopper already in line): it starts at its spawn, or the nearest free cell when a
+  cast person stands there, and is driven by a controller built by name through
+  the controller contract (:func:`game_server.controllers.build_controller`, the
+  scenario in its context); extras belong to the occurrence and leave with it;
+* a participant who leaves the town mid-occurrence hands the seat to an extra's
+  controller where they stand.
+
+Intentions are drawn by the ``World`` from the scenario's priors (seats in file
+order), timers run from the start, and the occurrence ends when the ``World``
+ends it (an end condition, goals, deadlock, ``max_ticks``).
+
+The :class:`OccurrenceRecord` keeps what today's per-encounter session log holds
+(the seats with who played them, the seed, the start placement, per tick the
+actions, positions, objects, events and the world's trajectory hash, the outcome
+and the metrics), and :func:`replay_record` re-simulates it from the scenario,
+comparing every hash.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from game_server.controllers import Controller, ControllerContext, build_controller
+from game_server.world import Action, World
+from game_server.world.events import Event
+from game_server.world.maps import ACTION_NAMES
+from scenarios.town import ZoneSpec
+
+__all__ = ["Occurrence", "OccurrenceRecord", "place_agents", "replay_record"]
+
+Cell = tuple[int, int]
+
+_NAMES = {a: name for name, a in ACTION_NAMES.items() if len(name) > 1}
+
+
+def place_agents(world: World, cells: Mapping[str, Cell]) -> None:
+    """Move seats of a fresh world to given cells before its first step, and judge goals there.
+
+    The world's own constructor puts every seat at its spawn; an occurrence starts
+    where people stand. This sets those seats' cells (as if they had always stood
+    there) and re-judges every goal at tick 0, as the constructor does.
+
+    Args:
+        world: a world that has not stepped yet.
+        cells: seat id -> ``(x, y)`` on the scenario's map.
+
+    Raises:
+        ValueError: if the world has stepped, a seat is unknown, a cell is not
+            walkable on the map or two seats would share a cell.
+    """
+    if world.tick != 0:
+        raise ValueError(f"agents are placed before the first step (the world is at tick {world.tick})")
+    gm = world.map
+    index = {a.id: a for a in world.agents}
+    final = {a.id: a.cell for a in world.agents}
+    for seat, (x, y) in cells.items():
+        if seat not in index:
+            raise ValueError(f"unknown seat {seat!r} (seats: {', '.join(index)})")
+        if not (0 <= x < gm.width and 0 <= y < gm.height) or not gm.passable[gm.index(x, y)]:
+            raise ValueError(f"seat {seat!r}: cell {[x, y]} is not walkable on {world.spec.name!r}'s map")
+        final[seat] = gm.index(x, y)
+    if len(set(final.values())) != len(final):
+        raise ValueError(f"two seats would share a cell: {final}")
+    for a in world.agents:
+        a.cell = a.prev_cell = final[a.id]
+        a.reached, a.tick_reached = False, None
+    # the world's own tables, as its constructor leaves them (no public setter exists yet)
+    world._occupied = {a.cell: a.index for a in world.agents}
+    for a in world.agents:
+        world._update_goal(a, 0, [])
+
+
+@dataclass
+class OccurrenceRecord:
+    """What one occurrence was and how it came out: the material of a per-encounter session log.
+
+    Attributes:
+        zone: the zone's id.
+        number: the occurrence's number in the town (0, 1, ...).
+        scenario: the scenario's name; ``scenario_path``, ``content_hash`` and
+            ``overrides`` say exactly which.
+        seed: the occurrence world's seed.
+        tick_hz: the scenario's ticks a second.
+        start_tick: the town tick it started on; ``end_tick`` the one it ended on.
+        seats: seat id -> ``{role, participant, controller}``: ``participant`` is the
+            town id of who played it (``None`` for an extra), ``controller`` is
+            ``client`` (a town participant's actions) or ``local`` (an extra).
+        placements: seat id -> ``[x, y]`` where it started (scenario coordinates).
+        hash: the world's trajectory hash after placement (before the first tick).
+        ticks: per world tick, ``{tick, actions, positions, objects, events, hash}``.
+        seat_changes: ``{tick, seat, event, participant}`` when a participant left.
+        outcome, metrics, reason: the world's outcome, metrics and end reason.
+    """
+
+    zone: str
+    number: int
+    scenario: str
+    scenario_path: str
+    content_hash: str
+    overrides: Mapping[str, str]
+    seed: int
+    tick_hz: float
+    start_tick: int
+    seats: dict[str, dict[str, Any]]
+    placements: dict[str, list[int]]
+    hash: str
+    ticks: list[dict[str, Any]] = field(default_factory=list)
+    seat_changes: list[dict[str, Any]] = field(default_factory=list)
+    end_tick: int | None = None
+    outcome: dict[str, Any] | None = None
+    metrics: dict[str, Any] | None = None
+    reason: str | None = None
+
+    @property
+    def participants(self) -> dict[str, str]:
+        """Town id -> the seat they played (every town person or NPC who took part)."""
+        return {s["participant"]: seat for seat, s in self.seats.items() if s["participant"] is not None}
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able dict of every field."""
+        return {name: getattr(self, name) for name in self.__dataclass_fields__}
+
+
+class Occurrence:
+    """A running occurrence of a zone's scenario (see the module docstring).
+
+    Args:
+        zone: the zone.
+        number: the occurrence's number in the town.
+        seed: the world's seed.
+        start_tick: the town tick it starts on.
+        town_hz: the town's ticks a second (a multiple of the scenario's).
+        cast: town id -> ``(seat, (x, y) on the scenario map, display name)``.
+        extras: the controller name for seats no town person takes (``scripted:polite``).
+
+    Raises:
+        ValueError: if the cast cannot be placed, an extra finds no free cell, or the
+            extras' controller cannot be built.
+    """
+
+    def __init__(
+        self,
+        zone: ZoneSpec,
+        number: int,
+        seed: int,
+        start_tick: int,
+        town_hz: float,
+        cast: Mapping[str, tuple[str, Cell, str]],
+        extras: str,
+    ) -> None:
+        assert zone.scenario.world is not None
+        spec = zone.scenario.world
+        self.zone = zone
+        self.number = number
+        self.extras_name = extras
+        self.ratio = round(town_hz / spec.tick_hz)
+        self.start_tick = start_tick
+        self.seat_of = {pid: seat for pid, (seat, _c, _n) in cast.items()}
+        self.who = {seat: pid for pid, seat in self.seat_of.items()}
+        names = {seat: name for seat, _c, name in cast.values()}
+        self.world = World(spec, seed, seats=names)
+        taken = {seat: cell for seat, cell, _n in cast.values()}
+        cells = dict(taken)
+        for a in self.world.agents:
+            if a.id not in cells:
+                cells[a.id] = self._free_cell(a.seat.spawn, set(cells.values()))
+        place_agents(self.world, cells)
+        self.controllers: dict[str, Controller] = {}
+        self.rngs: dict[str, np.random.Generator] = {}
+        for i, a in enumerate(self.world.agents):
+            self.rngs[a.id] = np.random.default_rng([seed, 7, i])
+            if a.id not in self.who:
+                self.controllers[a.id] = build_controller(extras, ControllerContext(a.id, zone.scenario))
+        self.pending: dict[str, Action] = {}
+        self.record = OccurrenceRecord(
+            zone=zone.id,
+            number=number,
+            scenario=zone.scenario.name,
+            scenario_path=zone.scenario.path,
+            content_hash=zone.scenario.content_hash,
+            overrides=dict(zone.scenario.overrides),
+            seed=seed,
+            tick_hz=spec.tick_hz,
+            start_tick=start_tick,
+            seats={
+                a.id: {
+                    "role": a.role,
+                    "participant": self.who.get(a.id),
+                    "controller": "client" if a.id in self.who else "local",
+                }
+                for a in self.world.agents
+            },
+            placements={seat: [x, y] for seat, (x, y) in cells.items()},
+            hash=self.world.trajectory_hash(),
+        )
+
+    def _free_cell(self, spawn: str, used: set[Cell]) -> Cell:
+        """The first free cell of ``spawn``, else the free walkable cell nearest to it (breadth first)."""
+        gm = self.world.map
+        starts = [gm.xy(c) for c in gm.spawns[spawn]]
+        for c in starts:
+            if c not in used:
+                return c
+        seen = set(starts)
+        frontier = list(starts)
+        while frontier:
+            nxt = []
+            for x, y in frontier:
+                for nx, ny in ((x, y - 1), (x, y + 1), (x + 1, y), (x - 1, y)):
+                    if (nx, ny) in seen or not (0 <= nx < gm.width and 0 <= ny < gm.height):
+                        continue
+                    seen.add((nx, ny))
+                    if gm.passable[gm.index(nx, ny)]:
+                        if (nx, ny) not in used:
+                            return nx, ny
+                        nxt.append((nx, ny))
+            frontier = nxt
+        raise ValueError(f"zone {self.zone.id!r}: no free cell for spawn {spawn!r}")
+
+    @property
+    def done(self) -> bool:
+        """Whether the scenario's world has ended."""
+        return self.world.done
+
+    def submit(self, pid: str, action: Action) -> None:
+        """Record a participant's action for the next world step (the last move since the previous step wins)."""
+        seat = self.seat_of[pid]
+        if action is not Action.STAY or seat not in self.pending:
+            self.pending[seat] = action
+
+    def due(self, town_tick: int) -> bool:
+        """Whether the world steps on this town tick (the scenario may run slower than the town)."""
+        return (town_tick - self.start_tick) % self.ratio == 0
+
+    def step(self, town_tick: int) -> list[Event]:
+        """Step the world once: participants' pending actions, extras' controllers' choices.
+
+        Returns:
+            The world's events (cells in the scenario map's coordinates).
+        """
+        w = self.world
+        actions: dict[str, Action] = {}
+        for seat, ctl in self.controllers.items():
+            actions[seat] = ctl.act(w, self.rngs[seat])
+        for seat in self.who:
+            actions[seat] = self.pending.get(seat, Action.STAY)
+        self.pending.clear()
+        events = w.step(actions)
+        self.record.ticks.append(
+            {
+                "tick": w.tick,
+                "town_tick": town_tick,
+                "actions": {a.id: _NAMES[Action(actions[a.id])] for a in w.agents},
+                "positions": {a.id: list(w.map.xy(a.cell)) for a in w.agents},
+                "objects": [{"id": o.id, "state": o.state} for o in w.objects.values()],
+                "events": [e.to_dict() for e in events],
+                "hash": w.trajectory_hash(),
+            }
+        )
+        if w.done:
+            self.record.end_tick = town_tick
+            self.record.outcome = w.outcome()
+            self.record.metrics = w.metrics()
+            self.record.reason = w.end_reason
+        return events
+
+    def hand_over(self, pid: str, town_tick: int) -> str:
+        """A participant left: their seat goes on under an extra's controller. Returns the seat."""
+        seat = self.seat_of.pop(pid)
+        del self.who[seat]
+        self.pending.pop(seat, None)
+        self.controllers[seat] = build_controller(self.extras_name, ControllerContext(seat, self.zone.scenario))
+        self.record.seats[seat]["controller"] = "local"
+        self.record.seat_changes.append({"tick": self.world.tick, "town_tick": town_tick, "seat": seat,
+                                         "event": "bye", "participant": pid})
+        return seat
+
+    def cell_of(self, pid: str) -> Cell:
+        """Where a participant stands, in the scenario map's coordinates."""
+        return self.world.position(self.seat_of[pid])
+
+
+def replay_record(record: OccurrenceRecord | Mapping[str, Any]) -> int:
+    """Re-simulate an occurrence from its record: the scenario's world, the placement, the logged actions.
+
+    Args:
+        record: an :class:`OccurrenceRecord` or its dict.
+
+    Returns:
+        The number of ticks checked.
+
+    Raises:
+        ValueError: at the first tick whose trajectory hash differs (or if the
+            placement's hash differs), naming the zone, occurrence and tick.
+        ScenarioError: if the scenario cannot be loaded.
+    """
+    from scenarios.loader import load_scenario
+
+    rec = record.to_dict() if isinstance(record, OccurrenceRecord) else dict(record)
+    scenario = load_scenario(rec["scenario_path"], rec["overrides"])
+    assert scenario.world is not None
+    what = f"zone {rec['zone']!r} occurrence {rec['number']}"
+    if scenario.content_hash != rec["content_hash"]:
+        raise ValueError(f"{what}: the scenario file changed since it was recorded")
+    world = World(scenario.world, rec["seed"])
+    place_agents(world, {s: (c[0], c[1]) for s, c in rec["placements"].items()})
+    if world.trajectory_hash() != rec["hash"]:
+        raise ValueError(f"{what}: the start differs")
+    for t in rec["ticks"]:
+        world.step(t["actions"])
+        if world.trajectory_hash() != t["hash"]:
+            raise ValueError(f"{what}: tick {t['tick']} differs")
+    return len(rec["ticks"])

@@ -1,0 +1,454 @@
+"""The town: a persistent, seeded, tick-stepped world of streets and encounter zones.
+
+Like :class:`game_server.world.World` it is sans-I/O: ``TownWorld.step(actions) ->
+events``, no clock, no sockets, no global randomness (every draw comes from
+generators derived from the town's seed). A server, an env or an arena is a shell
+that calls :meth:`TownWorld.join`, :meth:`TownWorld.leave` and :meth:`TownWorld.step`.
+
+A town tick, in order:
+
+1. actions are checked (an unknown person or action raises before anything changes);
+   a person in an occurrence hands theirs to it (the last move since its previous
+   step wins: a zone whose scenario runs at half the town's rate steps every other tick);
+2. people on the streets move by the world's rules (:func:`game_server.world.rules.resolve_moves`:
+   simultaneous, no swaps, contests drawn from the town generator); the cells of a
+   running occurrence's zone and of a zone object in a blocking state (a closed lift
+   door) are walls to them;
+3. every running occurrence that is due steps its scenario's own world; one that
+   ends hands its people back to the streets where they stand (a link, the lift,
+   carries those in its region to the linked zone), its record goes to
+   :attr:`TownWorld.records` and the zone cools down;
+4. riders whose linked zone is free arrive there;
+5. each free zone (not running, cooled down) whose trigger region someone has
+   entered starts an occurrence: everyone standing on the zone's walkable cells is
+   cast into a seat (the triggers say which), the seats left are extras.
+
+A person who took part in a zone's occurrence does not start another one there
+until they have left its trigger regions. Same seed, same joins and leaves at the
+same ticks and same actions give the same :meth:`TownWorld.trajectory_hash` every tick.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from game_server.town.events import Joined, Left, OccurrenceEnded, OccurrenceStarted, OnLevel, Rode, ZoneEvent
+from game_server.town.occurrence import Occurrence, OccurrenceRecord
+from game_server.world import Action, WorldError
+from game_server.world.events import Blocked, Bumped, Event, Moved
+from game_server.world.maps import ACTION_NAMES, GameMap
+from game_server.world.rules import resolve_moves
+from scenarios.town import TownSpec, ZoneSpec
+
+__all__ = ["Person", "TownError", "TownWorld", "ZoneState"]
+
+Cell = tuple[int, int]
+_ACTION_VALUES = frozenset(int(a) for a in Action)
+
+
+class TownError(WorldError):
+    """A caller asked the town for something impossible (unknown person or action, a full town, no free spawn)."""
+
+
+@dataclass
+class Person:
+    """Someone in the town: a person (a client, a scripted player) or an NPC.
+
+    Attributes:
+        id: the town id.
+        name: display name.
+        role: ``person`` or ``npc`` (triggers may admit only one).
+        level: the level they are on.
+        cell: where they stand, in level coordinates.
+        zone: the zone of the occurrence they take part in, or ``None`` on the streets.
+        riding: the zone a link carries them to, while they wait for it to be free.
+    """
+
+    id: str
+    name: str
+    role: str
+    level: str
+    cell: Cell
+    zone: str | None = None
+    riding: str | None = None
+
+
+@dataclass
+class ZoneState:
+    """A zone between and during occurrences.
+
+    Attributes:
+        spec: the zone.
+        occurrence: the running occurrence, or ``None``.
+        objects: object id -> state between occurrences (the last end state while cooling down, then idle).
+        ready_at: the town tick from which it may start again.
+        spent: who took part in its last occurrences and has not left its trigger regions since.
+    """
+
+    spec: ZoneSpec
+    occurrence: Occurrence | None = None
+    objects: dict[str, str] = field(default_factory=dict)
+    ready_at: int = 0
+    spent: set[str] = field(default_factory=set)
+
+    @property
+    def status(self) -> str:
+        """``active``, ``cooldown`` or ``idle``."""
+        return "active" if self.occurrence is not None else "cooldown" if self.objects != dict(self.spec.idle) else "idle"
+
+
+class TownWorld:
+    """A running town (see the module docstring).
+
+    Args:
+        town: the loaded town (:func:`scenarios.town.load_town`).
+        seed: the seed of every draw (street contests, each occurrence's seed).
+        extras: the controller name for seats no town person takes
+            (:func:`game_server.controllers.build_controller`).
+
+    Attributes:
+        town: the town spec.
+        seed: the seed.
+        tick: town ticks stepped so far.
+        tick_hz: town ticks a second.
+        people: town id -> :class:`Person`, in join order.
+        zones: zone id -> :class:`ZoneState`, in file order.
+        records: every finished occurrence's :class:`OccurrenceRecord`, in the order they ended.
+    """
+
+    def __init__(self, town: TownSpec, seed: int, *, extras: str = "scripted:polite") -> None:
+        self.town = town
+        self.seed = int(seed)
+        self.extras = extras
+        self.rng = np.random.default_rng([self.seed, 0])
+        self.tick = 0
+        self.tick_hz = town.tick_hz
+        self.maps = {name: GameMap.for_spec(mp) for name, mp in town.levels.items()}
+        self.people: dict[str, Person] = {}
+        self.zones = {zid: ZoneState(z, objects=dict(z.idle)) for zid, z in town.zones.items()}
+        self.records: list[OccurrenceRecord] = []
+        self._started = 0
+        self._pending: list[Event] = []
+
+    # ------------------------------------------------------------------ people
+
+    def join(self, pid: str, *, name: str | None = None, role: str = "person", spawn: str | None = None) -> Cell:
+        """Put someone in the town at a free cell of a spawn point; a ``joined`` event comes with the next step.
+
+        Args:
+            pid: their town id (unique while they are in).
+            name: display name (default: the id).
+            role: ``person`` or ``npc``.
+            spawn: a spawn point's name on any level (default: the first level's first spawn).
+
+        Returns:
+            The cell they stand on (on the spawn's level).
+
+        Raises:
+            TownError: if the id is taken or empty, the role or spawn is unknown, the
+                town is full, or every cell of the spawn is taken.
+        """
+        if not isinstance(pid, str) or not pid or pid in self.people:
+            raise TownError(f"cannot join as {pid!r}: the id is {'taken' if pid in self.people else 'not a name'}")
+        if role not in ("person", "npc"):
+            raise TownError(f"role is 'person' or 'npc', got {role!r}")
+        if len(self.people) >= self.town.max_people:
+            raise TownError(f"the town is full ({self.town.max_people} people)")
+        where = [(lv, s) for lv, mp in self.town.levels.items() for s in mp.spawns]
+        if not where:
+            raise TownError(f"town {self.town.name!r} has no spawn points")
+        if spawn is None:
+            level, spawn = where[0]
+        else:
+            hits = [lv for lv, s in where if s == spawn]
+            if not hits:
+                raise TownError(f"no spawn {spawn!r} (spawns: {', '.join(s for _l, s in where)})")
+            level = hits[0]
+        held = self._held(level)
+        for cell in self.town.levels[level].spawns[spawn]:
+            if cell not in held:
+                self.people[pid] = Person(pid, name or pid, role, level, cell)
+                self._pending.append(Joined(self.tick, pid, role, level, cell))
+                return cell
+        raise TownError(f"every cell of spawn {spawn!r} is taken")
+
+    def leave(self, pid: str) -> None:
+        """Take someone out of the town; in an occurrence their seat goes on under an extra's controller.
+
+        Raises:
+            TownError: if nobody of that id is in the town.
+        """
+        p = self._person(pid)
+        zone = p.zone
+        if zone is not None:
+            occ = self.zones[zone].occurrence
+            assert occ is not None
+            occ.hand_over(pid, self.tick)
+        for zs in self.zones.values():
+            zs.spent.discard(pid)
+        del self.people[pid]
+        self._pending.append(Left(self.tick, pid, zone))
+
+    def _person(self, pid: str) -> Person:
+        p = self.people.get(pid)
+        if p is None:
+            raise TownError(f"nobody called {pid!r} is in the town (people: {', '.join(self.people) or 'none'})")
+        return p
+
+    def _held(self, level: str) -> set[Cell]:
+        """Cells of ``level`` that someone stands on or a running occurrence owns."""
+        held = {p.cell for p in self.people.values() if p.level == level}
+        for zs in self.zones.values():
+            if zs.occurrence is not None and zs.spec.level == level:
+                held |= zs.spec.area
+        return held
+
+    # ------------------------------------------------------------------ stepping
+
+    def step(self, actions: Mapping[str, Action | int | str]) -> list[Event]:
+        """Advance the town one tick (see the module docstring for the order).
+
+        Args:
+            actions: town id -> action (an :class:`Action`, its int, or a name as the
+                world takes them). People left out stay.
+
+        Returns:
+            The tick's events: joins and leaves since the last step, street events
+            (:class:`~game_server.town.events.OnLevel`), each occurrence's events
+            (:class:`~game_server.town.events.ZoneEvent`), occurrence starts and ends, rides.
+
+        Raises:
+            TownError: if a person or an action is unknown (nothing changes then).
+        """
+        parsed: dict[str, Action] = {}
+        for pid, act in actions.items():
+            self._person(pid)
+            parsed[pid] = _action(pid, act)
+        tick = self.tick + 1
+        self.tick = tick
+        events, self._pending = self._pending, []
+        for pid, act in parsed.items():
+            p = self.people[pid]
+            if p.zone is not None:
+                occ = self.zones[p.zone].occurrence
+                assert occ is not None
+                occ.submit(pid, act)
+        for level in self.town.levels:
+            self._walk(level, tick, parsed, events)
+        for zs in self.zones.values():
+            if zs.occurrence is not None and zs.occurrence.due(tick):
+                self._step_occurrence(zs, tick, events)
+            elif zs.occurrence is None and tick >= zs.ready_at and zs.objects != dict(zs.spec.idle):
+                zs.objects = dict(zs.spec.idle)
+        self._ride(tick, events)
+        for zs in self.zones.values():
+            if zs.occurrence is None and tick >= zs.ready_at:
+                self._maybe_start(zs, tick, events)
+        self._update_spent()
+        return events
+
+    def _blocked(self, level: str) -> set[int]:
+        gm = self.maps[level]
+        out: set[int] = set()
+        for zs in self.zones.values():
+            z = zs.spec
+            if z.level != level:
+                continue
+            if zs.occurrence is not None:
+                out |= {gm.index(x, y) for x, y in z.area}
+                continue
+            assert z.scenario.world is not None
+            for oid, state in zs.objects.items():
+                o = z.scenario.world.objects[oid]
+                if state in o.blocking:
+                    out |= {gm.index(*z.to_level(c)) for c in o.cells}
+        return out
+
+    def _walk(self, level: str, tick: int, acts: Mapping[str, Action], events: list[Event]) -> None:
+        walkers = [p for p in self.people.values() if p.level == level and p.zone is None]
+        if not walkers:
+            return
+        gm = self.maps[level]
+        blocked = self._blocked(level)
+        cells = [gm.index(*p.cell) for p in walkers]
+        want = list(cells)
+        for i, p in enumerate(walkers):
+            a = acts.get(p.id, Action.STAY)
+            if a is Action.STAY or a is Action.INTERACT:
+                continue
+            j = gm.step_to[cells[i]][a]
+            if j < 0 or j in blocked:
+                x, y = p.cell
+                obstacle = "zone" if j >= 0 else "wall"
+                events.append(OnLevel(tick, level, Bumped(tick, p.id, _ahead(x, y, a), obstacle).to_dict()))
+                continue
+            want[i] = j
+        final, stops = resolve_moves(cells, want, self.rng)
+        for ai, bi, cell, reason in stops:
+            b = Blocked(tick, walkers[ai].id, walkers[bi].id, gm.xy(cell), reason)
+            events.append(OnLevel(tick, level, b.to_dict()))
+        for i, p in enumerate(walkers):
+            if final[i] != cells[i]:
+                to = gm.xy(final[i])
+                events.append(OnLevel(tick, level, Moved(tick, p.id, p.cell, to).to_dict()))
+                p.cell = to
+
+    def _step_occurrence(self, zs: ZoneState, tick: int, events: list[Event]) -> None:
+        occ = zs.occurrence
+        assert occ is not None
+        z = zs.spec
+        for e in occ.step(tick):
+            events.append(ZoneEvent(tick, z.id, occ.number, z.at, e.to_dict()))
+        for pid in occ.seat_of:
+            self.people[pid].cell = z.to_level(occ.cell_of(pid))
+        if not occ.done:
+            return
+        outcome = occ.record.outcome or {}
+        goals = {pid: bool(outcome["agents"][seat]["goal_reached"]) for pid, seat in occ.seat_of.items()}
+        link = z.region_cells(z.link_region) if z.link_region else frozenset()
+        for pid in occ.seat_of:
+            p = self.people[pid]
+            p.zone = None
+            zs.spent.add(pid)
+            if p.cell in link:
+                p.riding = z.link_to
+        zs.objects = {oid: o.state for oid, o in occ.world.objects.items()}
+        zs.ready_at = tick + z.cooldown_ticks
+        zs.occurrence = None
+        self.records.append(occ.record)
+        events.append(OccurrenceEnded(tick, z.id, occ.number, occ.world.end_reason or "", goals))
+
+    def _ride(self, tick: int, events: list[Event]) -> None:
+        for p in self.people.values():
+            if p.riding is None:
+                continue
+            src = next(zs.spec for zs in self.zones.values() if zs.spec.link_to == p.riding and zs.spec.level == p.level
+                       and p.cell in zs.spec.area)
+            dst = self.zones[p.riding]
+            if dst.occurrence is not None:
+                continue
+            cell = dst.spec.to_level(src.to_local(p.cell))
+            if cell in self._held(dst.spec.level):
+                continue
+            events.append(Rode(tick, p.id, src.id, dst.spec.id, dst.spec.level, cell))
+            p.level, p.cell, p.riding = dst.spec.level, cell, None
+
+    def _maybe_start(self, zs: ZoneState, tick: int, events: list[Event]) -> None:
+        z = zs.spec
+        inside = [p for p in self.people.values() if p.level == z.level and p.zone is None and p.cell in z.area]
+        if not inside or any(p.riding is not None for p in inside):
+            return
+        entrants = [
+            p
+            for p in inside
+            if p.id not in zs.spent and any(p.cell in t.cells and t.who in ("any", p.role) for t in z.triggers)
+        ]
+        if not entrants:
+            return
+        free = list(z.scenario.world.seats) if z.scenario.world else []
+        cast: dict[str, tuple[str, Cell, str]] = {}
+        for p in entrants + [p for p in inside if p not in entrants]:
+            seat = _seat_for(z, p, free)
+            if seat is None:
+                return  # someone on the zone's cells has no seat: wait until they move
+            free.remove(seat)
+            cast[p.id] = (seat, z.to_local(p.cell), p.name)
+        number = self._started
+        seed = int(np.random.default_rng([self.seed, 2, number]).integers(2**31 - 1))
+        try:
+            occ = Occurrence(z, number, seed, tick, self.tick_hz, cast, self.extras)
+        except ValueError:
+            return  # no free cell for an extra: wait
+        self._started += 1
+        zs.occurrence = occ
+        for pid in cast:
+            self.people[pid].zone = z.id
+        events.append(
+            OccurrenceStarted(tick, z.id, number, z.scenario.name, {pid: c[0] for pid, c in cast.items()}, tuple(free))
+        )
+
+    def _update_spent(self) -> None:
+        for zs in self.zones.values():
+            if not zs.spent:
+                continue
+            trig = frozenset().union(*(t.cells for t in zs.spec.triggers))
+            for pid in list(zs.spent):
+                p = self.people.get(pid)
+                if p is None or p.zone is None and (p.level != zs.spec.level or p.cell not in trig):
+                    zs.spent.discard(pid)
+
+    # ------------------------------------------------------------------ reading
+
+    def occurrences(self) -> dict[str, Occurrence]:
+        """Zone id -> its running occurrence, for the zones that have one."""
+        return {zid: zs.occurrence for zid, zs in self.zones.items() if zs.occurrence is not None}
+
+    def snapshot(self) -> dict[str, Any]:
+        """JSON-able state: ``{tick, people: [...], extras: [...], zones: [...]}`` (cells in level coordinates)."""
+        people = [
+            {"id": p.id, "name": p.name, "role": p.role, "level": p.level, "pos": list(p.cell), "zone": p.zone}
+            for p in self.people.values()
+        ]
+        extras = []
+        zones = []
+        for zid, zs in self.zones.items():
+            z = zs.spec
+            occ = zs.occurrence
+            if occ is not None:
+                for a in occ.world.agents:
+                    if a.id in occ.controllers:
+                        extras.append({"zone": zid, "seat": a.id, "name": a.name, "level": z.level,
+                                       "pos": list(z.to_level(occ.world.position(a.id)))})
+                objects = {oid: o.state for oid, o in occ.world.objects.items()}
+            else:
+                objects = dict(zs.objects)
+            zones.append({"id": zid, "scenario": z.scenario.name, "level": z.level, "status": zs.status,
+                          "occurrence": occ.number if occ else None, "objects": objects})
+        return {"tick": self.tick, "people": people, "extras": extras, "zones": zones}
+
+    def trajectory_hash(self) -> str:
+        """A hex digest of everything that decides what happens next (people, zones, occurrences' worlds, the generator)."""
+        parts = (
+            self.tick,
+            tuple((p.id, p.role, p.level, p.cell, p.zone, p.riding) for p in self.people.values()),
+            tuple(
+                (zid, zs.occurrence.world.trajectory_hash() if zs.occurrence else None, sorted(zs.objects.items()),
+                 zs.ready_at, sorted(zs.spent))
+                for zid, zs in self.zones.items()
+            ),
+            self._started,
+            len(self.records),
+            repr(self.rng.bit_generator.state),
+            tuple(repr(e.to_dict()) for e in self._pending),
+        )
+        return hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest()
+
+
+def _seat_for(z: ZoneSpec, p: Person, free: list[str]) -> str | None:
+    """The seat ``p`` takes: the first free one of the first trigger holding them, else of any trigger admitting them."""
+    admits = [t for t in z.triggers if t.who in ("any", p.role)]
+    for t in [t for t in admits if p.cell in t.cells] + admits:
+        for seat in t.seats:
+            if seat in free:
+                return seat
+    return None
+
+
+def _ahead(x: int, y: int, a: Action) -> Cell:
+    dx, dy = {Action.NORTH: (0, -1), Action.SOUTH: (0, 1), Action.EAST: (1, 0), Action.WEST: (-1, 0)}[a]
+    return x + dx, y + dy
+
+
+def _action(pid: str, act: object) -> Action:
+    if isinstance(act, Action):
+        return act
+    if isinstance(act, int) and not isinstance(act, bool) and act in _ACTION_VALUES:
+        return Action(act)
+    if isinstance(act, str) and act.lower() in ACTION_NAMES:
+        return ACTION_NAMES[act.lower()]
+    raise TownError(f"unknown action {act!r} for {pid!r} (expected 0-5 or one of: stay, north, south, east, west, interact)")
