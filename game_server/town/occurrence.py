@@ -37,14 +37,11 @@ import numpy as np
 from game_server.controllers import Controller, ControllerContext, build_controller
 from game_server.world import Action, World
 from game_server.world.events import Event
-from game_server.world.maps import ACTION_NAMES
 from scenarios.town import ZoneSpec
 
 __all__ = ["Occurrence", "OccurrenceRecord", "place_agents", "replay_record"]
 
 Cell = tuple[int, int]
-
-_NAMES = {a: name for name, a in ACTION_NAMES.items() if len(name) > 1}
 
 
 def place_agents(world: World, cells: Mapping[str, Cell]) -> None:
@@ -97,8 +94,9 @@ class OccurrenceRecord:
         tick_hz: the scenario's ticks a second.
         start_tick: the town tick it started on; ``end_tick`` the one it ended on.
         seats: seat id -> ``{role, participant, controller}``: ``participant`` is the
-            town id of who played it (``None`` for an extra), ``controller`` is
-            ``client`` (a town participant's actions) or ``local`` (an extra).
+            town id of who took the seat when it started (``None`` for an extra),
+            ``controller`` is ``client`` (a town participant's actions) or ``local``
+            (an extra's controller; also after the participant left, see ``seat_changes``).
         placements: seat id -> ``[x, y]`` where it started (scenario coordinates).
         hash: the world's trajectory hash after placement (before the first tick).
         ticks: per world tick, ``{tick, actions, positions, objects, events, hash}``.
@@ -264,7 +262,7 @@ class Occurrence:
             {
                 "tick": w.tick,
                 "town_tick": town_tick,
-                "actions": {a.id: _NAMES[Action(actions[a.id])] for a in w.agents},
+                "actions": {a.id: Action(actions[a.id]).name.lower() for a in w.agents},
                 "positions": {a.id: list(w.map.xy(a.cell)) for a in w.agents},
                 "objects": [{"id": o.id, "state": o.state} for o in w.objects.values()],
                 "events": [e.to_dict() for e in events],

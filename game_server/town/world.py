@@ -96,10 +96,9 @@ class ZoneState:
     ready_at: int = 0
     spent: set[str] = field(default_factory=set)
 
-    @property
-    def status(self) -> str:
-        """``active``, ``cooldown`` or ``idle``."""
-        return "active" if self.occurrence is not None else "cooldown" if self.objects != dict(self.spec.idle) else "idle"
+    def status(self, tick: int) -> str:
+        """``active`` (an occurrence runs), ``cooldown`` (before ``ready_at``) or ``idle``, at town tick ``tick``."""
+        return "active" if self.occurrence is not None else "cooldown" if tick < self.ready_at else "idle"
 
 
 class TownWorld:
@@ -384,6 +383,35 @@ class TownWorld:
 
     # ------------------------------------------------------------------ reading
 
+    def step_toward(self, pid: str, cell: Cell) -> Action:
+        """One street step along a shortest path to ``cell`` on the person's level, around closed zones.
+
+        Walls, running occurrences' zones and blocking zone objects are avoided; a free
+        neighbour is preferred to one someone stands on (ties N, S, E, W). ``STAY`` when
+        there, or when no path is open now.
+
+        Raises:
+            TownError: if the person is unknown or ``cell`` is off their level.
+        """
+        p = self._person(pid)
+        gm = self.maps[p.level]
+        x, y = cell
+        if not (0 <= x < gm.width and 0 <= y < gm.height):
+            raise TownError(f"cell {list(cell)} is off level {p.level!r} ({gm.width}x{gm.height})")
+        blocked = frozenset(self._blocked(p.level))
+        dist = gm.field_to(frozenset({gm.index(x, y)}), blocked)
+        here = gm.index(*p.cell)
+        held = {gm.index(*q.cell) for q in self.people.values() if q.level == p.level and q is not p}
+        best: tuple[int, int, Action] | None = None
+        for a in (Action.NORTH, Action.SOUTH, Action.EAST, Action.WEST):
+            j = gm.step_to[here][a]
+            if j < 0 or j in blocked or dist[j] >= dist[here]:
+                continue
+            key = (j in held, dist[j], a)
+            if best is None or key[:2] < best[:2]:
+                best = key
+        return Action.STAY if best is None else best[2]
+
     def occurrences(self) -> dict[str, Occurrence]:
         """Zone id -> its running occurrence, for the zones that have one."""
         return {zid: zs.occurrence for zid, zs in self.zones.items() if zs.occurrence is not None}
@@ -407,7 +435,7 @@ class TownWorld:
                 objects = {oid: o.state for oid, o in occ.world.objects.items()}
             else:
                 objects = dict(zs.objects)
-            zones.append({"id": zid, "scenario": z.scenario.name, "level": z.level, "status": zs.status,
+            zones.append({"id": zid, "scenario": z.scenario.name, "level": z.level, "status": zs.status(self.tick),
                           "occurrence": occ.number if occ else None, "objects": objects})
         return {"tick": self.tick, "people": people, "extras": extras, "zones": zones}
 
