@@ -225,7 +225,9 @@ def load_town_text(text: str, file: str = "<string>") -> TownSpec:
             if target is None:
                 raise p.err(lpath, f"no zone {z.link_to!r} (zones: {', '.join(zones)})")
             if target.scenario.path != z.scenario.path or target.id == zid:
-                raise p.err(lpath, f"a link joins two zones of one scenario; {z.link_to!r} plays {target.scenario.name!r}")
+                raise p.err(
+                    lpath, f"a link joins two zones of one scenario; {z.link_to!r} plays {target.scenario.name!r}"
+                )
     return TownSpec(name, file, tick_hz, levels, zones, max_people, str(top.get("doc", "")))
 
 
@@ -334,7 +336,9 @@ def _zone(
             raise p.err(lp, "a link is {region: REGION, to: ZONE}")
         link_region = p.name(link["region"], lp + ("region",), "region")
         if link_region not in sm.regions:
-            raise p.err(lp + ("region",), f"unknown region {link_region!r} (the scenario has: {', '.join(sorted(sm.regions))})")
+            raise p.err(
+                lp + ("region",), f"unknown region {link_region!r} (the scenario has: {', '.join(sorted(sm.regions))})"
+            )
         link_to = p.name(link["to"], lp + ("to",), "zone")
     cooldown_ticks = 0
     if "cooldown" in z:
@@ -344,12 +348,19 @@ def _zone(
         ip = zp + ("idle",)
         for oid, state in p.mapping(z["idle"], ip, "idle").items():
             if oid not in world.objects:
-                raise p.err(ip + (oid,), f"no object {oid!r} in {scenario.name!r} (objects: {', '.join(world.objects) or 'none'})")
+                raise p.err(
+                    ip + (oid,),
+                    f"no object {oid!r} in {scenario.name!r} (objects: {', '.join(world.objects) or 'none'})",
+                )
             if state not in world.objects[oid].states:
-                raise p.err(ip + (oid,), f"{oid!r} has no state {show(state)} (states: {', '.join(world.objects[oid].states)})")
+                raise p.err(
+                    ip + (oid,), f"{oid!r} has no state {show(state)} (states: {', '.join(world.objects[oid].states)})"
+                )
             idle[oid] = state
     line = doc.where(zp)[0]
-    return ZoneSpec(zid, scenario, level, (ax, ay), triggers, frozenset(area), link_region, link_to, cooldown_ticks, idle, line)
+    return ZoneSpec(
+        zid, scenario, level, (ax, ay), triggers, frozenset(area), link_region, link_to, cooldown_ticks, idle, line
+    )
 
 
 def _zone_scenario(doc: YamlDoc, p: FieldReader, zp: tuple, z: dict) -> Scenario:

@@ -1,4 +1,4 @@
-"""One occurrence of a zone's encounter: the scenario's own :class:`~game_server.world.World`, started where people stand.
+"""One occurrence of a zone's encounter: the scenario's own ``World``, started where people stand.
 
 An occurrence is built when a zone's trigger fires (:mod:`game_server.town.world`).
 Its rules are the scenario's, unchanged: the occurrence holds a ``World`` of the
@@ -283,8 +283,9 @@ class Occurrence:
         self.pending.pop(seat, None)
         self.controllers[seat] = build_controller(self.extras_name, ControllerContext(seat, self.zone.scenario))
         self.record.seats[seat]["controller"] = "local"
-        self.record.seat_changes.append({"tick": self.world.tick, "town_tick": town_tick, "seat": seat,
-                                         "event": "bye", "participant": pid})
+        self.record.seat_changes.append(
+            {"tick": self.world.tick, "town_tick": town_tick, "seat": seat, "event": "bye", "participant": pid}
+        )
         return seat
 
     def cell_of(self, pid: str) -> Cell:

@@ -326,8 +326,11 @@ class TownWorld:
         for p in self.people.values():
             if p.riding is None:
                 continue
-            src = next(zs.spec for zs in self.zones.values() if zs.spec.link_to == p.riding and zs.spec.level == p.level
-                       and p.cell in zs.spec.area)
+            src = next(
+                zs.spec
+                for zs in self.zones.values()
+                if zs.spec.link_to == p.riding and zs.spec.level == p.level and p.cell in zs.spec.area
+            )
             dst = self.zones[p.riding]
             if dst.occurrence is not None:
                 continue
@@ -430,23 +433,43 @@ class TownWorld:
             if occ is not None:
                 for a in occ.world.agents:
                     if a.id in occ.controllers:
-                        extras.append({"zone": zid, "seat": a.id, "name": a.name, "level": z.level,
-                                       "pos": list(z.to_level(occ.world.position(a.id)))})
+                        extras.append(
+                            {
+                                "zone": zid,
+                                "seat": a.id,
+                                "name": a.name,
+                                "level": z.level,
+                                "pos": list(z.to_level(occ.world.position(a.id))),
+                            }
+                        )
                 objects = {oid: o.state for oid, o in occ.world.objects.items()}
             else:
                 objects = dict(zs.objects)
-            zones.append({"id": zid, "scenario": z.scenario.name, "level": z.level, "status": zs.status(self.tick),
-                          "occurrence": occ.number if occ else None, "objects": objects})
+            zones.append(
+                {
+                    "id": zid,
+                    "scenario": z.scenario.name,
+                    "level": z.level,
+                    "status": zs.status(self.tick),
+                    "occurrence": occ.number if occ else None,
+                    "objects": objects,
+                }
+            )
         return {"tick": self.tick, "people": people, "extras": extras, "zones": zones}
 
     def trajectory_hash(self) -> str:
-        """A hex digest of everything that decides what happens next (people, zones, occurrences' worlds, the generator)."""
+        """A hex digest of what decides what happens next: people, zones, occurrences' worlds, the generator."""
         parts = (
             self.tick,
             tuple((p.id, p.role, p.level, p.cell, p.zone, p.riding) for p in self.people.values()),
             tuple(
-                (zid, zs.occurrence.world.trajectory_hash() if zs.occurrence else None, sorted(zs.objects.items()),
-                 zs.ready_at, sorted(zs.spent))
+                (
+                    zid,
+                    zs.occurrence.world.trajectory_hash() if zs.occurrence else None,
+                    sorted(zs.objects.items()),
+                    zs.ready_at,
+                    sorted(zs.spent),
+                )
                 for zid, zs in self.zones.items()
             ),
             self._started,
@@ -458,7 +481,7 @@ class TownWorld:
 
 
 def _seat_for(z: ZoneSpec, p: Person, free: list[str]) -> str | None:
-    """The seat ``p`` takes: the first free one of the first trigger holding them, else of any trigger admitting them."""
+    """The seat ``p`` takes: the first free one of a trigger holding them, else of any trigger admitting them."""
     admits = [t for t in z.triggers if t.who in ("any", p.role)]
     for t in [t for t in admits if p.cell in t.cells] + admits:
         for seat in t.seats:
@@ -479,4 +502,6 @@ def _action(pid: str, act: object) -> Action:
         return Action(act)
     if isinstance(act, str) and act.lower() in ACTION_NAMES:
         return ACTION_NAMES[act.lower()]
-    raise TownError(f"unknown action {act!r} for {pid!r} (expected 0-5 or one of: stay, north, south, east, west, interact)")
+    raise TownError(
+        f"unknown action {act!r} for {pid!r} (expected 0-5 or one of: stay, north, south, east, west, interact)"
+    )

@@ -21,7 +21,9 @@ def _town(seed: int = 1) -> TownWorld:
     return TownWorld(TOWN, seed)
 
 
-def _walk_until(town: TownWorld, goals: dict[str, tuple[int, int]], until: Callable[[], bool], limit: int = 400) -> list:
+def _walk_until(
+    town: TownWorld, goals: dict[str, tuple[int, int]], until: Callable[[], bool], limit: int = 400
+) -> list:
     """Step everyone toward their cell (people in an occurrence stand still) until ``until()`` holds."""
     events = []
     for _ in range(limit):
@@ -40,8 +42,11 @@ def test_two_occurrences_run_at_once_in_different_zones() -> None:
     town = _town(1)
     town.join("alice")
     town.join("bob")
-    _walk_until(town, {"alice": BAKERY_DOOR, "bob": BRIDGE_WEST},
-                lambda: town.people["alice"].zone is not None and town.people["bob"].zone is not None)
+    _walk_until(
+        town,
+        {"alice": BAKERY_DOOR, "bob": BRIDGE_WEST},
+        lambda: town.people["alice"].zone is not None and town.people["bob"].zone is not None,
+    )
     running = town.occurrences()
     assert set(running) == {"bakery", "bridge_north"}
     assert running["bakery"].seat_of == {"alice": "player_0"}
@@ -83,7 +88,9 @@ def test_occurrence_ends_by_its_scenario_rules_and_the_town_goes_on() -> None:
         # alice stays in the lobby; carol walks up and down the street meanwhile
         target = (70, 20) if town.tick % 60 < 30 else (60, 20)
         events = town.step({"carol": town.step_toward("carol", target)})
-        carol_moves += sum(1 for e in events if e.type == "street" and e.event["agent"] == "carol" and e.event["type"] == "moved")
+        carol_moves += sum(
+            1 for e in events if e.type == "street" and e.event["agent"] == "carol" and e.event["type"] == "moved"
+        )
         ended = [e for e in events if e.type == "occurrence_ended"]
     # the elevator ends when its door closes on door_closes (8 s at 4 Hz), as the scenario says
     (end,) = ended
@@ -127,7 +134,9 @@ def test_the_lift_carries_its_rider_to_the_upper_floor() -> None:
         town.step({"alice": up.world.step_toward("player_0", "lobby")})
     rec = town.records[-1]
     assert rec.zone == "lift_upper" and rec.participants == {"alice": "player_0"}
-    assert town.people["alice"].level == "upper" and town.people["alice"].cell in TOWN.zones["lift_upper"].region_cells("lobby")
+    assert town.people["alice"].level == "upper" and town.people["alice"].cell in TOWN.zones["lift_upper"].region_cells(
+        "lobby"
+    )
 
 
 def test_joining_and_leaving_mid_run() -> None:
@@ -142,7 +151,14 @@ def test_joining_and_leaving_mid_run() -> None:
     events = town.step({"bob": "e"})
     assert [e.to_dict() for e in events if e.type in ("left", "joined")] == [
         {"type": "left", "tick": town.tick - 1, "person": "alice", "zone": "lift_ground"},
-        {"type": "joined", "tick": town.tick - 1, "person": "dave", "role": "person", "level": "ground", "cell": list(dave_at)},
+        {
+            "type": "joined",
+            "tick": town.tick - 1,
+            "person": "dave",
+            "role": "person",
+            "level": "ground",
+            "cell": list(dave_at),
+        },
     ]
     assert "alice" not in town.people and town.occurrences()["lift_ground"].seat_of == {}
     while town.occurrences():
@@ -150,7 +166,9 @@ def test_joining_and_leaving_mid_run() -> None:
     rec = town.records[-1]
     assert rec.reason == rec.outcome["reason"] and rec.reason in ("end_condition", "deadlock")
     assert rec.seats["npc_0"]["controller"] == "local"
-    assert rec.seat_changes == [{"tick": 5, "town_tick": rec.start_tick + 5, "seat": "npc_0", "event": "bye", "participant": "alice"}]
+    assert rec.seat_changes == [
+        {"tick": 5, "town_tick": rec.start_tick + 5, "seat": "npc_0", "event": "bye", "participant": "alice"}
+    ]
     assert rec.participants == {"alice": "npc_0"}  # she took part; seat_changes says when she left
     with pytest.raises(TownError, match="taken"):
         town.join("dave")
@@ -203,8 +221,11 @@ def test_same_seed_same_trajectory_and_records_replay() -> None:
         assert replay_record(r) == len(r["ticks"]) > 0
     # a record in which someone moved: take that move back and replay names the tick
     for rec in r1:
-        moves = [i for i, t in enumerate(rec["ticks"])
-                 if t["positions"] != (rec["ticks"][i - 1]["positions"] if i else rec["placements"])]
+        moves = [
+            i
+            for i, t in enumerate(rec["ticks"])
+            if t["positions"] != (rec["ticks"][i - 1]["positions"] if i else rec["placements"])
+        ]
         if moves:
             break
     bad = dict(rec, ticks=[dict(t) for t in rec["ticks"]])

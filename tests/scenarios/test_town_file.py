@@ -53,25 +53,65 @@ def _broken(tmp_path: Path, old: str, new: str, count: int = 1) -> tuple[str, Pa
     ("old", "new", "needle", "field", "words"),
     [
         # the lift moved one cell east: its map no longer agrees with the town's tiles
-        ("    at: [4, 2]\n    triggers:\n      - {region: lobby", "    at: [5, 2]\n    triggers:\n      - {region: lobby",
-         "at: [5, 2]", "zones.lift_ground.at", "the maps disagree"),
+        (
+            "    at: [4, 2]\n    triggers:\n      - {region: lobby",
+            "    at: [5, 2]\n    triggers:\n      - {region: lobby",
+            "at: [5, 2]",
+            "zones.lift_ground.at",
+            "the maps disagree",
+        ),
         ("    at: [34, 30]", "    at: [70, 30]", "at: [70, 30]", "zones.bridge_south.at", "does not fit"),
-        ("    scenario: narrow_bridge\n    set:", "    scenario: narow_bridge\n    set:", "narow_bridge",
-         "zones.bridge_south.scenario", "no such scenario"),
-        ("{region: west_end, seats: [npc_0]}", "{region: west_end, seats: [npc_9]}", "npc_9",
-         "zones.bridge_north.triggers[0].seats[0]", "no seat 'npc_9'"),
-        ("{region: east_end, seats: [player_0]}", "{region: east_bridge, seats: [player_0]}", "east_bridge",
-         "zones.bridge_north.triggers[1].region", "unknown region 'east_bridge'"),
-        ("set: {people: 3, close_time: 50 s}", "set: {people: 30, close_time: 50 s}", "people: 30",
-         "zones.grocer.set", "above the maximum"),
+        (
+            "    scenario: narrow_bridge\n    set:",
+            "    scenario: narow_bridge\n    set:",
+            "narow_bridge",
+            "zones.bridge_south.scenario",
+            "no such scenario",
+        ),
+        (
+            "{region: west_end, seats: [npc_0]}",
+            "{region: west_end, seats: [npc_9]}",
+            "npc_9",
+            "zones.bridge_north.triggers[0].seats[0]",
+            "no seat 'npc_9'",
+        ),
+        (
+            "{region: east_end, seats: [player_0]}",
+            "{region: east_bridge, seats: [player_0]}",
+            "east_bridge",
+            "zones.bridge_north.triggers[1].region",
+            "unknown region 'east_bridge'",
+        ),
+        (
+            "set: {people: 3, close_time: 50 s}",
+            "set: {people: 30, close_time: 50 s}",
+            "people: 30",
+            "zones.grocer.set",
+            "above the maximum",
+        ),
         ("tick_hz: 4 ", "tick_hz: 3 ", "scenario: elevator", "zones.lift_ground.scenario", "does not divide"),
-        ("link: {region: cabin, to: lift_upper}", "link: {region: cabin, to: lift_attic}", "lift_attic",
-         "zones.lift_ground.link.to", "no zone 'lift_attic'"),
+        (
+            "link: {region: cabin, to: lift_upper}",
+            "link: {region: cabin, to: lift_attic}",
+            "lift_attic",
+            "zones.lift_ground.link.to",
+            "no zone 'lift_attic'",
+        ),
         ("cooldown: 4 s", "cooldown: 4", "cooldown: 4", "zones.bridge_north.cooldown", "expected a duration"),
-        ("    idle: {lift_door: closed}", "    idle: {lift_door: shut}", "lift_door: shut",
-         "zones.lift_ground.idle.lift_door", "no state 'shut'"),
-        ("    at: [20, 2]\n    triggers:\n      - {region: office_door", "    at: [20, 2]\n    triggerz:\n      - {region: office_door",
-         "triggerz", "zones.post_office.triggerz", "unknown field 'triggerz'"),
+        (
+            "    idle: {lift_door: closed}",
+            "    idle: {lift_door: shut}",
+            "lift_door: shut",
+            "zones.lift_ground.idle.lift_door",
+            "no state 'shut'",
+        ),
+        (
+            "    at: [20, 2]\n    triggers:\n      - {region: office_door",
+            "    at: [20, 2]\n    triggerz:\n      - {region: office_door",
+            "triggerz",
+            "zones.post_office.triggerz",
+            "unknown field 'triggerz'",
+        ),
     ],
 )
 def test_bad_town_files_name_file_line_and_field(
@@ -106,7 +146,10 @@ def test_overlapping_zones_and_small_ground_are_refused(tmp_path: Path) -> None:
     bad, path = _broken(tmp_path, "    at: [4, 26]", "    at: [20, 2]")
     with pytest.raises(ScenarioError, match=r"zones\.grocer\.at: .*(overlaps zone 'bakery'|disagree)"):
         load_town_text(bad, str(path))
-    small = "name: tiny\ntick_hz: 4\nlevels:\n  ground:\n    map:\n      rows: |\n        ####\n        #..#\n        ####\n      legend: {'#': wall, '.': floor}\nzones: {}\n"
+    small = (
+        "name: tiny\ntick_hz: 4\nlevels:\n  ground:\n    map:\n      rows: |\n"
+        "        ####\n        #..#\n        ####\n      legend: {'#': wall, '.': floor}\nzones: {}\n"
+    )
     with pytest.raises(ScenarioError) as info:
         load_town_text(small, "tiny.yaml")
     assert info.value.path == "levels.ground.map.rows" and "at least 80x40" in info.value.message
