@@ -256,7 +256,7 @@ def _levels(doc: YamlDoc, p: FieldReader, raw: Any) -> dict[str, MapSpec]:
     return levels
 
 
-def _parse_level_map(doc: YamlDoc, base: tuple, raw: Any) -> MapSpec:
+def _parse_level_map(doc: YamlDoc, base: tuple[str | int, ...], raw: Any) -> MapSpec:
     """A level's ``map:`` through the scenario map parser, its errors' fields prefixed by the level's path."""
     n = len(base)
     marks = {("map", *k[n + 1 :]): v for k, v in doc.marks.items() if k[: n + 1] == (*base, "map")}
@@ -277,7 +277,7 @@ def _zone(
     tick_hz: float,
     earlier: Mapping[str, ZoneSpec],
 ) -> ZoneSpec:
-    zp: tuple = ("zones", zid)
+    zp: tuple[str | int, ...] = ("zones", zid)
     z = p.mapping(raw, zp, f"zone {zid!r}")
     p.keys(z, zp, ("scenario", "set", "level", "at", "triggers", "link", "cooldown", "idle"))
     for req in ("scenario", "level", "at", "triggers"):
@@ -363,7 +363,7 @@ def _zone(
     )
 
 
-def _zone_scenario(doc: YamlDoc, p: FieldReader, zp: tuple, z: dict) -> Scenario:
+def _zone_scenario(doc: YamlDoc, p: FieldReader, zp: tuple[str | int, ...], z: dict[str, Any]) -> Scenario:
     name = p.name(z["scenario"], zp + ("scenario",), "scenario")
     overrides: dict[str, str] = {}
     if "set" in z:
@@ -385,7 +385,7 @@ def _zone_scenario(doc: YamlDoc, p: FieldReader, zp: tuple, z: dict) -> Scenario
         raise p.err(zp + ("scenario",), e.message) from None
 
 
-def _ticks(p: FieldReader, path: tuple, raw: Any, tick_hz: float) -> int:
+def _ticks(p: FieldReader, path: tuple[str | int, ...], raw: Any, tick_hz: float) -> int:
     try:
         seconds = parse_duration(raw, TimeBase(tick_hz=tick_hz), allow_zero=True)
     except DurationError:
@@ -395,7 +395,7 @@ def _ticks(p: FieldReader, path: tuple, raw: Any, tick_hz: float) -> int:
 
 def _triggers(
     p: FieldReader,
-    zp: tuple,
+    zp: tuple[str | int, ...],
     raw: Any,
     scenario: Scenario,
     mp: MapSpec,
