@@ -233,3 +233,49 @@ def test_same_seed_same_trajectory_and_records_replay() -> None:
     t["actions"] = {s: "stay" for s in t["actions"]}
     with pytest.raises(ValueError, match=f"tick {t['tick']} differs"):
         replay_record(bad)
+
+
+def test_a_busy_town_keeps_its_invariants() -> None:
+    """Twelve people wander between zones, join and leave at random for 1500 ticks (seeded): nobody shares
+    a cell, nobody off an occurrence stands on a running zone, every occurrence's record replays."""
+    import numpy as np
+
+    town = TownWorld(TOWN, 21)
+    rng = np.random.default_rng(21)
+    spots = [BAKERY_DOOR, BRIDGE_WEST, LIFT_LOBBY, (5, 35), (39, 32), (53, 8), (53, 32), (70, 20), (14, 14)]
+    goals: dict[str, tuple[int, int]] = {}
+    serial = 0
+    for t in range(1500):
+        if len(goals) < 12 and rng.random() < 0.05:
+            pid = f"p{serial}"
+            serial += 1
+            town.join(pid, role="npc" if rng.random() < 0.25 else "person")
+            goals[pid] = spots[int(rng.integers(len(spots)))]
+        if goals and rng.random() < 0.01:
+            pid = sorted(goals)[int(rng.integers(len(goals)))]
+            town.leave(pid)
+            del goals[pid]
+        acts = {}
+        for pid, cell in goals.items():
+            p = town.people[pid]
+            if p.zone is not None:
+                acts[pid] = Action(int(rng.integers(5)))
+            elif p.level != "ground" or p.cell == cell or rng.random() < 0.1:
+                goals[pid] = cell = spots[int(rng.integers(len(spots)))] if p.level == "ground" else (8, 12)
+                acts[pid] = town.step_toward(pid, cell) if p.level == "ground" or cell == (8, 12) else Action.STAY
+            else:
+                acts[pid] = town.step_toward(pid, cell)
+        town.step(acts)
+        for level in TOWN.levels:
+            here = [p for p in town.people.values() if p.level == level]
+            cells = [p.cell for p in here]
+            extras = [tuple(e["pos"]) for e in town.snapshot()["extras"] if e["level"] == level]
+            assert len(set(cells + extras)) == len(cells) + len(extras), (t, level)
+            for zid in town.occurrences():
+                z = TOWN.zones[zid]
+                if z.level == level:
+                    assert all(p.cell not in z.area for p in here if p.zone != zid), (t, zid)
+    assert len(town.records) >= 8
+    assert {r.zone for r in town.records} >= {"bakery", "bridge_north", "lift_ground"}
+    for r in town.records:
+        assert replay_record(r) == len(r.ticks)
