@@ -169,8 +169,8 @@ class Occurrence:
         self.start_tick = start_tick
         self.seat_of = {pid: seat for pid, (seat, _c, _n) in cast.items()}
         self.who = {seat: pid for pid, seat in self.seat_of.items()}
-        names = {seat: name for seat, _c, name in cast.values()}
-        self.world = World(spec, seed, seats=names)
+        # seats keep the scenario's names (as the per-encounter log and its replay have them); the town shows people's
+        self.world = World(spec, seed)
         taken = {seat: cell for seat, cell, _n in cast.values()}
         cells = dict(taken)
         for a in self.world.agents:
@@ -258,13 +258,14 @@ class Occurrence:
             actions[seat] = self.pending.get(seat, Action.STAY)
         self.pending.clear()
         events = w.step(actions)
+        snap = w.snapshot()
         self.record.ticks.append(
             {
                 "tick": w.tick,
                 "town_tick": town_tick,
                 "actions": {a.id: Action(actions[a.id]).name.lower() for a in w.agents},
-                "positions": {a.id: list(w.map.xy(a.cell)) for a in w.agents},
-                "objects": [{"id": o.id, "state": o.state} for o in w.objects.values()],
+                "positions": {e["id"]: e["pos"] for e in snap["entities"]},
+                "objects": snap["objects"],
                 "events": [e.to_dict() for e in events],
                 "hash": w.trajectory_hash(),
             }

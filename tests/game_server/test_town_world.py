@@ -279,3 +279,48 @@ def test_a_busy_town_keeps_its_invariants() -> None:
     assert {r.zone for r in town.records} >= {"bakery", "bridge_north", "lift_ground"}
     for r in town.records:
         assert replay_record(r) == len(r.ticks)
+
+
+def test_occurrence_logs_verify_with_todays_replay(tmp_path) -> None:
+    """Each finished occurrence written as a session log passes replay's verify, seats and participants included."""
+    from game_server.replay import verify_log
+    from game_server.session_log import read_log
+    from game_server.town.logs import write_occurrence_log
+
+    town = TownWorld(TOWN, 8)
+    town.join("alice")
+    town.join("bob")
+    _walk_until(town, {"alice": BAKERY_DOOR, "bob": LIFT_LOBBY}, lambda: len(town.occurrences()) == 2)
+    for _ in range(8):
+        town.step({})
+    town.leave("bob")
+    while town.occurrences():
+        town.step({})
+    paths = [
+        write_occurrence_log(r, tmp_path, town="harbour", town_hz=town.tick_hz, extras=town.extras)
+        for r in town.records
+    ]
+    assert len(paths) == 2
+    for path, rec in zip(paths, town.records, strict=True):
+        report = verify_log(path)
+        assert report.ok, report
+        contents = read_log(path)
+        assert contents.header["placements"] == rec.placements
+        assert {s: v["participant"] for s, v in contents.header["seats"].items()} == {
+            s: v["participant"] for s, v in rec.seats.items()
+        }
+        assert contents.footer["reason"] == rec.reason
+    bob_log = read_log(paths[[r.zone for r in town.records].index("lift_ground")])
+    assert [(r["seat"], r["event"], r["participant"]) for r in bob_log.records if r.get("kind") == "seat"] == [
+        ("npc_0", "bye", "bob")
+    ]
+    # a log whose placement was tampered with does not verify
+    text = paths[0].read_text().splitlines()
+    bad = tmp_path / "bad.jsonl"
+    import json
+
+    head = json.loads(text[0])
+    seat = next(iter(head["placements"]))
+    head["placements"][seat] = [head["placements"][seat][0], head["placements"][seat][1] - 1]
+    bad.write_text("\n".join([json.dumps(head), *text[1:]]) + "\n")
+    assert not verify_log(bad).ok

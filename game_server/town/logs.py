@@ -1,0 +1,120 @@
+"""Write a town occurrence as today's per-encounter session log, so replay and analysis read it unchanged.
+
+One occurrence's :class:`~game_server.town.occurrence.OccurrenceRecord` becomes one
+JSON Lines log in the format of :mod:`game_server.session_log` (header, one tick
+line per world tick, footer, hash chain). The header adds what a town occurrence
+has that a server instance does not: ``placements`` (where each seat started; the
+replay applies them with :func:`game_server.town.occurrence.place_agents`) and, in
+``conditions``, the town, zone, occurrence number and the extras' controller. A
+tick's ``time`` is town time (town ticks over the town's rate): the town has no clock.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from game_server.session_log import SessionLog, software_versions
+from game_server.town.occurrence import OccurrenceRecord
+from scenarios.errors import ScenarioError
+from scenarios.loader import load_scenario, resolve_scenario_path
+
+__all__ = ["write_occurrence_log"]
+
+
+def write_occurrence_log(
+    record: OccurrenceRecord, log_dir: str | os.PathLike[str], *, town: str, town_hz: float, extras: str
+) -> Path:
+    """Write one finished occurrence as a session log under ``log_dir``.
+
+    Args:
+        record: a finished occurrence's record (``end_tick`` set).
+        log_dir: the directory (created if missing).
+        town: the town's name (for the instance id and the conditions).
+        town_hz: the town's ticks a second (a tick line's ``time``).
+        extras: the controller name the extras were built with.
+
+    Returns:
+        The log's path.
+
+    Raises:
+        ValueError: if the occurrence has not ended.
+        LogWriteError: if the directory or the file cannot be written.
+        ScenarioError: if the scenario cannot be loaded for its map.
+    """
+    if record.end_tick is None or record.outcome is None:
+        raise ValueError(f"zone {record.zone!r} occurrence {record.number} has not ended")
+    Path(log_dir).mkdir(parents=True, exist_ok=True)
+    try:  # a shipped scenario is named, any other by its path
+        shipped = resolve_scenario_path(record.scenario).resolve() == Path(record.scenario_path).resolve()
+    except ScenarioError:
+        shipped = False
+    name = record.scenario if shipped else record.scenario_path
+    scenario = load_scenario(record.scenario_path, record.overrides)
+    assert scenario.world is not None
+    instance = f"{town}-{record.zone}-{record.number}"
+    log = SessionLog.create(log_dir, record.scenario, instance)
+    try:
+        log.header(
+            scenario=name,
+            content_hash=record.content_hash,
+            seed=record.seed,
+            instance=instance,
+            tick_hz=record.tick_hz,
+            overrides=dict(record.overrides),
+            conditions={"town": town, "zone": record.zone, "occurrence": record.number, "extras": extras},
+            versions=software_versions(),
+            seats={
+                seat: {
+                    "role": s["role"],
+                    "kind": "town",
+                    "participant": s["participant"],
+                    "controller": s["controller"],
+                }
+                for seat, s in record.seats.items()
+            },
+            questionnaire=[],
+            map=list(scenario.world.map.rows),
+            hash=record.hash,
+            placements=record.placements,
+        )
+        changes = list(record.seat_changes)
+        for t in record.ticks:
+            while changes and changes[0]["tick"] < t["tick"]:
+                c = changes.pop(0)
+                log.write(
+                    {
+                        "kind": "seat",
+                        "tick": c["tick"],
+                        "seat": c["seat"],
+                        "event": c["event"],
+                        "participant": c["participant"],
+                        "controller": "local",
+                    }
+                )
+            log.write(
+                {
+                    "kind": "tick",
+                    "tick": t["tick"],
+                    "time": t["town_tick"] / town_hz,
+                    "late_ms": 0.0,
+                    "actions": t["actions"],
+                    "positions": t["positions"],
+                    "objects": t["objects"],
+                    "events": t["events"],
+                    "chat": [],
+                    "hash": t["hash"],
+                    "beliefs": None,
+                }
+            )
+        log.footer(
+            outcome=record.outcome,
+            metrics=record.metrics,
+            ticks=len(record.ticks),
+            reason=record.reason,
+            finished=True,
+            timing={"town_start_tick": record.start_tick, "town_end_tick": record.end_tick},
+        )
+    finally:
+        log.close()
+    return log.path
