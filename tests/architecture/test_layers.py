@@ -29,15 +29,7 @@ WORLD_FORBIDDEN = ("asyncio", "websockets", "time", "random")
 
 #: Cycles known when this test was written, each to be cut by the work named beside it.
 #: The test fails when one of them is gone too, so the list only ever shrinks.
-KNOWN_CYCLES: dict[tuple[str, ...], str] = {
-    ("planner.timing.delay_mixture", "planner.timing.delays"): (
-        "delays.delay_from_spec imports delay_mixture lazily, which imports delays: "
-        "move delay_from_spec to its own module"
-    ),
-    ("npc_agent.population_file", "npc_agent.scripted"): (
-        "scripted imports population_file lazily, which imports scripted's CONVENTIONS and ScriptedParams"
-    ),
-}
+KNOWN_CYCLES: dict[tuple[str, ...], str] = {}
 
 
 def _layer_errors(imports: list[Import]) -> list[str]:
