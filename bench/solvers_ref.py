@@ -1,6 +1,6 @@
 """What ``bench/solvers.py`` needs besides the solvers: models, the C++ SARSOP, simulation checks.
 
-* :func:`bench_model` finds or makes a model file: the shared benchmarks and seed
+* :func:`bench_model` finds or makes a model file: the shipped benchmarks and seed
   models, RockSample(n, k) written by the project's generator, the compiled queue
   scenario written by the compiler (both under ``out/bench_models/``);
 * :func:`find_pomdpsol` and :func:`run_pomdpsol` run the reference C++ SARSOP
@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
+SHARED = ROOT / "models"  # the shipped benchmarks (models/benchmarks) and seed models (models/seed)
 GENERATED = ROOT / "out" / "bench_models"
 
 History = list[tuple[float, float, float | None]]
@@ -43,13 +43,13 @@ def bench_model(rel: str) -> Path:
     """The file of a benchmark model, generating it first where it is made here.
 
     Args:
-        rel: ``benchmarks/NAME.pomdp`` or ``models/NAME.pomdp`` (under ``shared/``),
+        rel: ``benchmarks/NAME.pomdp`` or ``seed/NAME.pomdp`` (under the repository's ``models/``),
             ``rocksample:N:K`` (the generator, rock layout seed 0) or
             ``scenario:NAME:KEY=VALUE,...`` (a shipped scenario compiled with phase-type
             clocks).
 
     Returns:
-        The path (which may not exist for a shared file that is missing).
+        The path (which may not exist for a file that is missing).
     """
     if rel.startswith("rocksample:"):
         _, n, k = rel.split(":")
@@ -75,7 +75,7 @@ def bench_model(rel: str) -> Path:
             model = load_scenario(name, overrides, with_world=False).model
             write_pomdp(compile_model(model, time_model="phase").pomdp, out)
         return out
-    return SHARED / rel  # bench/solvers.py --shared replaces SHARED
+    return SHARED / rel  # bench/solvers.py --models-dir replaces SHARED
 
 
 def find_pomdpsol(option: str | None) -> Path | None:

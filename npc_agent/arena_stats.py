@@ -1,17 +1,19 @@
 """Summaries and paired tests of arena records.
 
 Per controller and metric: the mean with a 95% interval — Wilson's score interval for
-success rates (``npc_success``, ``people_success``, ``joint_success``, ``deadlock``),
+success rates (``success``, ``person_success``, ``joint_success``, ``deadlock``),
 Student's t for the others. Episodes are paired (the same seeds for every
 controller), so controllers are compared pair by pair:
 
 * success: McNemar's exact test — a two-sided binomial test on the discordant pairs
   (one controller succeeded where the other failed), ``p = 1`` when there are none;
-* reward and the modelled return (the scenario's own discounted return along the
-  episode read through its abstraction, :mod:`game_server.model_trajectory`): Wilcoxon's
-  signed-rank test on the paired differences (``p = 1`` when every difference is zero).
+* team reward (``team_reward``: every agent's return summed, the name ``comity analyze``
+  gives it too) and the modelled return (``modelled_return``: the scenario's own
+  discounted return along the episode read through its abstraction,
+  :mod:`game_server.model_trajectory`): Wilcoxon's signed-rank test on the paired
+  differences (``p = 1`` when every difference is zero).
 
-:func:`summarize` also splits the reward by the people's true intentions (the seed's
+:func:`summarize` also splits the team reward by the people's true intentions (the seed's
 Fig. 10: exit / stay / combined).
 """
 
@@ -25,39 +27,30 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-__all__ = ["ANALYSIS_MEASURES", "BINARY", "METRICS", "format_table", "mean_ci", "paired_tests", "summarize", "wilson"]
+__all__ = ["ARENA_ONLY", "BINARY", "METRICS", "format_table", "mean_ci", "paired_tests", "summarize", "wilson"]
 
-#: Metrics summarised per controller (record field names).
+#: Metrics summarised per controller (record field names), named as ``comity analyze``
+#: names the same measure from the session logs (``game_server.analysis.metrics``).
 METRICS = (
-    "npc_success",
-    "people_success",
+    "success",
+    "person_success",
     "joint_success",
-    "reward",
+    "team_reward",
     "modelled_return",
-    "episode_s",
-    "npc_goal_s",
-    "ticks_blocking",
-    "ticks_blocked",
+    "seconds",
+    "time_to_goal_s",
+    "npc_ticks_blocking",
+    "npc_ticks_blocked",
     "deadlock",
     "npc_bumps",
     "choke_ticks",
     "resyncs",
 )
+#: Metrics only the arena measures (from its own run, not from what a session log holds):
+#: ``comity analyze`` reports every other metric under the same name.
+ARENA_ONLY = frozenset({"npc_bumps", "choke_ticks", "resyncs"})
 #: The 0/1 metrics (Wilson intervals).
-BINARY = frozenset({"npc_success", "people_success", "joint_success", "deadlock"})
-#: Each arena metric and the ``comity analyze`` measure that reports the same thing from the session logs.
-ANALYSIS_MEASURES = {
-    "npc_success": "success",
-    "people_success": "person_success",
-    "joint_success": "joint_success",
-    "deadlock": "deadlock",
-    "reward": "team_reward",
-    "modelled_return": "modelled_return",
-    "episode_s": "seconds",
-    "npc_goal_s": "time_to_goal_s",
-    "ticks_blocking": "npc_ticks_blocking",
-    "ticks_blocked": "npc_ticks_blocked",
-}
+BINARY = frozenset({"success", "person_success", "joint_success", "deadlock"})
 
 
 def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -122,11 +115,12 @@ def _wilcoxon(ra: dict, rb: dict, common: Sequence[int], key: str | tuple[str, .
 
 
 def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """McNemar (exact) on joint and NPC success and Wilcoxon on reward and modelled return, for every pair.
+    """McNemar (exact) on joint and NPC success and Wilcoxon on team_reward and modelled return, for every pair.
 
     Returns:
-        One dict a pair: ``{a, b, n, reward_diff, wilcoxon_p, joint: {a_only, b_only, p},
-        npc: {...}}`` (``reward_diff``: mean of a - b), and where the records carry the
+        One dict a pair: ``{a, b, n, reward_diff, wilcoxon_p, joint_success: {a_only, b_only, p},
+        success: {...}, person_success: {...}}`` (``reward_diff``: mean ``team_reward`` of
+        a - b), and where the records carry the
         modelled return ``modelled_diff``, ``modelled_p`` and per agent
         ``modelled_agents: {agent: {diff, p}}``.
     """
@@ -136,7 +130,7 @@ def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         ra = {r["index"]: r for r in groups[a]}
         rb = {r["index"]: r for r in groups[b]}
         common = sorted(set(ra) & set(rb))
-        diff, wp = _wilcoxon(ra, rb, common, "reward")
+        diff, wp = _wilcoxon(ra, rb, common, "team_reward")
         entry: dict[str, Any] = {"a": a, "b": b, "n": len(common), "reward_diff": diff, "wilcoxon_p": wp}
         both = [
             i for i in common if ra[i].get("modelled_return") is not None and rb[i].get("modelled_return") is not None
@@ -148,7 +142,7 @@ def paired_tests(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 ag: dict(zip(("diff", "p"), _wilcoxon(ra, rb, both, ("modelled", "agents", ag)), strict=True))
                 for ag in agents
             }
-        for field in ("joint_success", "npc_success", "people_success"):
+        for field in ("joint_success", "success", "person_success"):
             a_only = sum(1 for i in common if ra[i][field] and not rb[i][field])
             b_only = sum(1 for i in common if rb[i][field] and not ra[i][field])
             m = a_only + b_only
@@ -176,7 +170,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         }
         prof: dict[str, list[float]] = {}
         for r in recs:
-            prof.setdefault(r["profile"], []).append(r["reward"])
+            prof.setdefault(r["profile"], []).append(r["team_reward"])
         row["by_profile"] = {p: mean_ci(v) for p, v in sorted(prof.items())}
         acc = [t["goal_tracker"]["first_accuracy"] for r in recs for t in r["tracking"].values() if "goal_tracker" in t]
         row["tracker_first_accuracy"] = mean_ci(acc)
@@ -205,14 +199,14 @@ def _cell(s: dict[str, Any], digits: int = 1, pct: bool = False) -> str:
 def format_table(summary: dict[str, Any]) -> str:
     """The summary as a plain-text table (controllers as rows), then the paired tests."""
     cols = [
-        ("npc ok %", "npc_success", 0, True),
-        ("people ok %", "people_success", 0, True),
+        ("npc ok %", "success", 0, True),
+        ("people ok %", "person_success", 0, True),
         ("joint %", "joint_success", 0, True),
-        ("reward", "reward", 1, False),
+        ("team_reward", "team_reward", 1, False),
         ("modelled", "modelled_return", 1, False),
-        ("time s", "episode_s", 1, False),
-        ("blocking", "ticks_blocking", 1, False),
-        ("blocked", "ticks_blocked", 1, False),
+        ("time s", "seconds", 1, False),
+        ("blocking", "npc_ticks_blocking", 1, False),
+        ("blocked", "npc_ticks_blocked", 1, False),
         ("deadlock %", "deadlock", 0, True),
         ("bumps", "npc_bumps", 2, False),
         ("choke", "choke_ticks", 2, False),
@@ -220,7 +214,7 @@ def format_table(summary: dict[str, Any]) -> str:
     ]
     ctl = summary["controllers"]
     profiles = sorted({p for row in ctl.values() for p in row["by_profile"]})
-    head = ["controller"] + [c[0] for c in cols] + [f"reward|{p}" for p in profiles]
+    head = ["controller"] + [c[0] for c in cols] + [f"team_reward|{p}" for p in profiles]
     rows = [head]
     for kind, row in ctl.items():
         cells = [kind] + [_cell(row[m], d, pct) for _, m, d, pct in cols]
@@ -230,7 +224,7 @@ def format_table(summary: dict[str, Any]) -> str:
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     lines.append("")
     lines.append(
-        "paired tests (a vs b): reward a-b, Wilcoxon p; modelled return a-b, Wilcoxon p (per agent); "
+        "paired tests (a vs b): team_reward a-b, Wilcoxon p; modelled return a-b, Wilcoxon p (per agent); "
         "joint success a-only/b-only, McNemar p"
     )
     for t in summary["tests"]:
@@ -240,7 +234,7 @@ def format_table(summary: dict[str, Any]) -> str:
             per = ", ".join(f"{ag} {v['diff']:+.1f}" for ag, v in t["modelled_agents"].items())
             mod = f"modelled {t['modelled_diff']:+.1f} (p={t['modelled_p']:.3g}; {per}); "
         lines.append(
-            f"  {t['a']} vs {t['b']}: reward {t['reward_diff']:+.1f} (p={t['wilcoxon_p']:.3g}); "
+            f"  {t['a']} vs {t['b']}: team_reward {t['reward_diff']:+.1f} (p={t['wilcoxon_p']:.3g}); "
             f"{mod}joint {j['a_only']}/{j['b_only']} (p={j['p']:.3g})"
         )
     return "\n".join(lines)

@@ -46,6 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SECRET",
         help="the server's NPC secret, printed by comity serve (default: $COMITY_NPC_SECRET)",
     )
+    parser.add_argument(
+        "--wait",
+        type=float,
+        default=None,
+        metavar="S",
+        help="how long to wait for a free NPC seat (a person joining) before giving up (default: until one comes)",
+    )
 
 
 def _error(msg: str) -> int:
@@ -56,12 +63,14 @@ def run(args: argparse.Namespace) -> int:
     """Run ``comity npc``. Returns 0 when the episode ended, 1 if the connection closed first, 2 on bad input."""
     from comity.commands._scenario_args import ScenarioArgumentError, load_scenario_args
     from game_server.controllers import ControllerContext, build_controller
+    from human_client.connection import url_problem
     from npc_agent.controller import KINDS
     from npc_agent.remote import RemoteNPC
     from planner.core.errors import PlannerError
 
-    if not args.url.startswith(("ws://", "wss://")):
-        return _error(f"{args.url!r} is not a ws:// or wss:// URL")
+    problem = url_problem(args.url)
+    if problem is not None:
+        return _error(problem)
     if args.policy not in KINDS:
         return _error(f"--policy: unknown controller {args.policy!r} (one of: {', '.join(KINDS)})")
     try:
@@ -81,7 +90,21 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, PlannerError) as exc:
         return _error(str(exc))
     secret = args.secret or os.environ.get("COMITY_NPC_SECRET") or None
-    client = RemoteNPC(args.url, sc, controller, name=args.name, seed=args.seed, secret=secret)
+
+    def waiting(why: str) -> None:
+        print(f"comity npc: waiting for a seat ({why}); it comes when a person joins", file=sys.stderr)
+
+    client = RemoteNPC(
+        args.url,
+        sc,
+        controller,
+        name=args.name,
+        seed=args.seed,
+        secret=secret,
+        kind=args.policy,
+        seat_wait_s=args.wait,
+        on_wait=waiting,
+    )
     print(f"comity npc: connecting to {args.url} as the {args.policy} NPC", file=sys.stderr)
     try:
         end = client.run_sync()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import sys
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -40,10 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tick-hz", type=float, default=None, help="ticks a second (default: the scenario's)")
     parser.add_argument(
         "--npc",
-        default="scripted",
-        help="who drives the NPC seat: a controller kind from npc_agent, 'scripted', or 'remote' "
-        "(wait for an NPC to connect with role npc) (default scripted)",
+        default="pogsmdp",
+        help="who drives the NPC seat: pogsmdp (default, as in comity play; compiled and solved on first "
+        "use, then cached), pomdp, mdp, reactive, scripted, or remote (wait for `comity npc` to connect)",
     )
+    parser.add_argument("--quiet", action="store_true", help="do not print joins, episodes and outcomes")
     parser.add_argument(
         "--seats",
         default="",
@@ -184,6 +186,23 @@ def seat_controllers(npc: str, people: str = "scripted:polite", scenario: Scenar
     return out
 
 
+def check_server_numbers(port: int, tick_hz: float | None, grace: float = 30.0, max_ticks: int = 100_000) -> None:
+    """Check the server's numeric options.
+
+    Raises:
+        ValueError: naming the option, if the port is outside 0-65535, the tick rate is not a
+            positive finite number, the grace period is negative or the tick cap below 1.
+    """
+    if not 0 <= port <= 65535:
+        raise ValueError(f"--port {port}: out of range (0-65535; 0 picks a free port)")
+    if tick_hz is not None and not (math.isfinite(tick_hz) and tick_hz > 0):
+        raise ValueError(f"--tick-hz {tick_hz:g}: must be a positive number of ticks a second")
+    if not (math.isfinite(grace) and grace >= 0):
+        raise ValueError(f"--grace {grace:g}: must be zero or more seconds")
+    if max_ticks < 1:
+        raise ValueError(f"--max-ticks {max_ticks}: must be at least 1")
+
+
 def _instruments(names: str) -> list[Any]:
     from game_server.questionnaires import load_instrument
 
@@ -238,6 +257,7 @@ def build_server(
     from scenarios.loader import load_scenario
     from scenarios.people_model import people_model_info
 
+    check_server_numbers(port, tick_hz, grace, max_ticks)
     sc = load_scenario(scenario, overrides or {})
     if people_model:
         from scenarios.people_model import apply_people_model, load_people_model
@@ -328,6 +348,7 @@ def _run_study(args: argparse.Namespace) -> int:
     from scenarios.errors import ScenarioError
 
     try:
+        check_server_numbers(args.port, args.tick_hz, args.grace, args.max_ticks)
         server = build_study_server(
             args.study,
             seat_controllers,
@@ -349,12 +370,20 @@ def _run_study(args: argparse.Namespace) -> int:
         print(f"{msg} on ws://{args.host}:{srv.port}", file=sys.stderr)
         print(_npc_line(srv), file=sys.stderr)
 
-    return _serve(server, ready)
+    return _serve(server, ready, quiet=args.quiet)
 
 
-def _serve(server: Any, ready: Callable[[Any], None]) -> int:
-    """Run the server until SIGINT/SIGTERM; 2 if it cannot listen (only that is reported as such)."""
+def _serve(server: Any, ready: Callable[[Any], None], *, quiet: bool = False) -> int:
+    """Run the server until SIGINT/SIGTERM; 2 if it cannot listen (only that is reported as such).
+
+    Unless ``quiet``, the console prints joins, episode starts and outcomes (:class:`ServeConsole`).
+    """
     from game_server.server import ListenError, run_server
+
+    if not quiet:
+        from comity.commands._serve_console import ServeConsole
+
+        server.lobby.watch = ServeConsole()
 
     try:
         asyncio.run(run_server(server, ready=ready))
@@ -406,7 +435,10 @@ def run(args: argparse.Namespace, *, broadcaster: Any = None) -> int:
         return _error(str(exc))
 
     def ready(srv: Any) -> None:
-        print(f"comity serve: listening on ws://{args.host}:{srv.port} (scenario {args.scenario})", file=sys.stderr)
+        print(
+            f"comity serve: listening on ws://{args.host}:{srv.port} (scenario {args.scenario}, NPC {args.npc})",
+            file=sys.stderr,
+        )
         print(_npc_line(srv), file=sys.stderr)
 
-    return _serve(server, ready)
+    return _serve(server, ready, quiet=args.quiet)

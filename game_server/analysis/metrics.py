@@ -56,7 +56,7 @@ class EpisodeRecord:
         time_to_goal_s: world seconds until the NPC reached its goal.
         reward: the NPC's return.
         person_reward: the people's mean return.
-        team_reward: every agent's return, summed (the arena's ``reward``).
+        team_reward: every agent's return, summed (the arena's ``team_reward``, the same name).
         modelled_return: the scenario's own discounted return along the episode, every
             declared reward counted, agents combined by the model's weights
             (:mod:`game_server.model_trajectory`; ``None`` where the log cannot be read

@@ -21,7 +21,7 @@ from planner.io.pomdp_reader import parse_pomdp, read_pomdp
 from planner.io.pomdp_writer import format_pomdp
 
 HERE = Path(__file__).parent
-SHARED = Path(__file__).resolve().parents[4] / "shared"
+SHARED = Path(__file__).resolve().parents[3] / "models"
 
 _TIGER = """discount: 0.95
 values: reward
@@ -53,9 +53,8 @@ def _seed_texts() -> list[str]:
     texts = [_TIGER]
     for p in sorted(HERE.glob("fixtures/*.pomdp")):
         texts.append(p.read_text())
-    for rel in ("models/teleporting-tiger-6.pomdp", "models/elevator-noise10.pomdp"):
-        if (SHARED / rel).exists():
-            texts.append((SHARED / rel).read_text())
+    for rel in ("seed/teleporting-tiger-6.pomdp", "seed/elevator-noise10.pomdp"):
+        texts.append((SHARED / rel).read_text())
     return texts
 
 
