@@ -222,7 +222,7 @@ def test_controllers_are_built_from_objects_and_registered_names_with_their_cont
         def act(self, world, rng):
             return Action.STAY
 
-    here = ControllerContext("player_0", scenario=None, people_model="fitted")
+    here = ControllerContext("player_0", scenario=None)
     still = Still()
     assert build_controller(still, here) is still
     register_controller("test-still", Still)
