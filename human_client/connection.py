@@ -68,6 +68,8 @@ class Connection:
         instance: an instance to join, if any.
         give_up_s: stop reconnecting after this long without a connection (a server
             never reached at all is given up after 3 tries).
+        secret: the server's NPC secret (printed by ``comity serve``), sent with a
+            first hello so a person may take the NPC seat with role ``npc``.
 
     Attributes:
         incoming: server messages (:data:`protocol.ServerMessage`) and :class:`Status` changes, in order.
@@ -82,8 +84,10 @@ class Connection:
         instance: str | None = None,
         *,
         give_up_s: float = 30.0,
+        secret: str | None = None,
     ) -> None:
         self.url = url
+        self.secret = secret
         self.name = name
         self.role = role
         self.instance = instance
@@ -179,7 +183,13 @@ class Connection:
             try:
                 async with connect(self.url, max_size=2**22, open_timeout=5, compression=None) as ws:
                     failed_since, tries, ever_connected = None, 0, True
-                    hello = protocol.Hello(self.name, self.token, self.role, None if self.token else self.instance)
+                    hello = protocol.Hello(
+                        self.name,
+                        self.token,
+                        self.role,
+                        None if self.token else self.instance,
+                        None if self.token else self.secret,
+                    )
                     await ws.send(protocol.encode(hello))
                     self.ws = ws  # only now may other messages go out: the hello is first
                     self._joined.set()

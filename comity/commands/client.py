@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import getpass
+import os
 import sys
 
 __all__ = ["HELP", "add_arguments", "run", "run_client"]
@@ -23,6 +24,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plain", action="store_true", help="line mode: commands on stdin, state lines out")
     parser.add_argument("--role", choices=("player", "npc", "observer"), default="player", help="default player")
     parser.add_argument("--instance", default=None, help="join this instance")
+    parser.add_argument(
+        "--secret",
+        default=None,
+        help="the server's NPC secret, printed by comity serve, to play the NPC with --role npc "
+        "(default: $COMITY_NPC_SECRET)",
+    )
 
 
 def _default_name() -> str:
@@ -40,6 +47,7 @@ def run_client(
     role: str = "player",
     instance: str | None = None,
     offer_again: bool = False,
+    secret: str | None = None,
 ) -> int:
     """Run the client until the episode is over (or the user quits); returns the exit code.
 
@@ -51,6 +59,7 @@ def run_client(
         instance: the instance to join, if any.
         offer_again: at the end of an episode, offer another one; each is a fresh
             ``hello`` (the lobby opens a new instance) until the person quits.
+        secret: the server's NPC secret (for role ``npc``).
 
     Returns:
         0 after a normal end, 1 if the connection was lost.
@@ -58,7 +67,7 @@ def run_client(
     from human_client.connection import Connection
 
     while True:
-        conn = Connection(url, name, role, instance)  # type: ignore[arg-type]
+        conn = Connection(url, name, role, instance, secret=secret)  # type: ignore[arg-type]
         if plain or not sys.stdout.isatty() or not sys.stdin.isatty():
             from human_client.plain import run_plain
 
@@ -87,4 +96,5 @@ def run(args: argparse.Namespace) -> int:
     if not name or len(name) > 32 or not name.isprintable():
         print("comity client: error: --name must be 1 to 32 printable characters", file=sys.stderr)
         return 2
-    return run_client(args.url, name, plain=args.plain, role=args.role, instance=args.instance)
+    secret = args.secret or os.environ.get("COMITY_NPC_SECRET") or None
+    return run_client(args.url, name, plain=args.plain, role=args.role, instance=args.instance, secret=secret)

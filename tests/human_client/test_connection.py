@@ -9,6 +9,7 @@ from game_server import protocol
 from human_client.connection import Connection, Status
 
 TIMEOUT = 10.0
+SECRET = "a-test-secret-of-24-chrs"  # the protocol takes 16 to 128 URL-safe characters
 
 
 async def _next(conn: Connection, kind: type | str) -> object:
@@ -127,3 +128,39 @@ def test_url_problems_are_named() -> None:
     assert "bad port" in (url_problem("ws://127.0.0.1:http") or "")
     assert "not a ws://" in (url_problem("http://x") or "")
     assert "no host" in (url_problem("ws://:8765") or "")
+
+
+def test_a_person_takes_the_npc_seat_only_with_the_servers_secret(tmp_path: Path) -> None:
+    from comity.commands.serve import build_server
+
+    async def main() -> None:
+        server = build_server(
+            port=0, log_dir=str(tmp_path), tick_hz=20, overrides={"door_time": "25 s"}, limits={"npc_secret": SECRET}
+        )
+        await server.start()
+        try:
+            url = f"ws://127.0.0.1:{server.port}"
+            player = Connection(url, "ann")
+            player_task = asyncio.create_task(player.run())
+            welcome = await _next(player, protocol.Welcome)
+            assert isinstance(welcome, protocol.Welcome)
+
+            intruder = Connection(url, "eve", "npc", welcome.instance, give_up_s=0.5)
+            intruder_task = asyncio.create_task(intruder.run())
+            refused = await _next(intruder, protocol.Error)
+            assert isinstance(refused, protocol.Error) and refused.code == "npc_not_allowed"
+            await intruder.bye()
+            await asyncio.wait_for(intruder_task, TIMEOUT)
+
+            npc = Connection(url, "bob", "npc", welcome.instance, secret=SECRET)
+            npc_task = asyncio.create_task(npc.run())
+            seated = await _next(npc, protocol.Welcome)
+            assert isinstance(seated, protocol.Welcome)
+            assert seated.instance == welcome.instance and seated.player_id == "npc_0"
+            for conn, task in ((npc, npc_task), (player, player_task)):
+                await conn.bye()
+                await asyncio.wait_for(task, TIMEOUT)
+        finally:
+            await server.stop()
+
+    asyncio.run(main())
