@@ -199,10 +199,8 @@ def load_world_for(
     world = World(sc.world, seed)
     placements = header.get("placements")
     if placements:  # a town occurrence starts where its people stood (game_server.town.logs)
-        from game_server.town.occurrence import place_agents
-
         try:
-            place_agents(world, {str(s): (int(c[0]), int(c[1])) for s, c in dict(placements).items()})
+            world.place({str(s): (int(c[0]), int(c[1])) for s, c in dict(placements).items()})
         except (ValueError, TypeError, IndexError, KeyError) as exc:
             raise ReplayError(contents.path, f"header field 'placements' cannot be applied: {exc}") from None
     return sc, world

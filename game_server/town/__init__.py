@@ -5,7 +5,7 @@
 encounter with the scenario's own world and records it.
 """
 
-from game_server.town.occurrence import Occurrence, OccurrenceRecord, place_agents, replay_record
+from game_server.town.occurrence import Occurrence, OccurrenceRecord, replay_record
 from game_server.town.world import Person, TownError, TownWorld, ZoneState
 
 __all__ = [
@@ -15,6 +15,5 @@ __all__ = [
     "TownError",
     "TownWorld",
     "ZoneState",
-    "place_agents",
     "replay_record",
 ]

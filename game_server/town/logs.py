@@ -4,7 +4,7 @@ One occurrence's :class:`~game_server.town.occurrence.OccurrenceRecord` becomes 
 JSON Lines log in the format of :mod:`game_server.session_log` (header, one tick
 line per world tick, footer, hash chain). The header adds what a town occurrence
 has that a server instance does not: ``placements`` (where each seat started; the
-replay applies them with :func:`game_server.town.occurrence.place_agents`) and, in
+replay applies them with :meth:`game_server.world.World.place`) and, in
 ``conditions``, the town, zone, occurrence number and the extras' controller. A
 tick's ``time`` is town time (town ticks over the town's rate): the town has no clock.
 """

@@ -39,46 +39,9 @@ from game_server.world import Action, World
 from game_server.world.events import Event
 from scenarios.town import ZoneSpec
 
-__all__ = ["Occurrence", "OccurrenceRecord", "place_agents", "replay_record"]
+__all__ = ["Occurrence", "OccurrenceRecord", "replay_record"]
 
 Cell = tuple[int, int]
-
-
-def place_agents(world: World, cells: Mapping[str, Cell]) -> None:
-    """Move seats of a fresh world to given cells before its first step, and judge goals there.
-
-    The world's own constructor puts every seat at its spawn; an occurrence starts
-    where people stand. This sets those seats' cells (as if they had always stood
-    there) and re-judges every goal at tick 0, as the constructor does.
-
-    Args:
-        world: a world that has not stepped yet.
-        cells: seat id -> ``(x, y)`` on the scenario's map.
-
-    Raises:
-        ValueError: if the world has stepped, a seat is unknown, a cell is not
-            walkable on the map or two seats would share a cell.
-    """
-    if world.tick != 0:
-        raise ValueError(f"agents are placed before the first step (the world is at tick {world.tick})")
-    gm = world.map
-    index = {a.id: a for a in world.agents}
-    final = {a.id: a.cell for a in world.agents}
-    for seat, (x, y) in cells.items():
-        if seat not in index:
-            raise ValueError(f"unknown seat {seat!r} (seats: {', '.join(index)})")
-        if not (0 <= x < gm.width and 0 <= y < gm.height) or not gm.passable[gm.index(x, y)]:
-            raise ValueError(f"seat {seat!r}: cell {[x, y]} is not walkable on {world.spec.name!r}'s map")
-        final[seat] = gm.index(x, y)
-    if len(set(final.values())) != len(final):
-        raise ValueError(f"two seats would share a cell: {final}")
-    for a in world.agents:
-        a.cell = a.prev_cell = final[a.id]
-        a.reached, a.tick_reached = False, None
-    # the world's own tables, as its constructor leaves them (no public setter exists yet)
-    world._occupied = {a.cell: a.index for a in world.agents}
-    for a in world.agents:
-        world._update_goal(a, 0, [])
 
 
 @dataclass
@@ -176,7 +139,7 @@ class Occurrence:
         for a in self.world.agents:
             if a.id not in cells:
                 cells[a.id] = self._free_cell(a.seat.spawn, set(cells.values()))
-        place_agents(self.world, cells)
+        self.world.place(cells)
         self.controllers: dict[str, Controller] = {}
         self.rngs: dict[str, np.random.Generator] = {}
         for i, a in enumerate(self.world.agents):
@@ -317,7 +280,7 @@ def replay_record(record: OccurrenceRecord | Mapping[str, Any]) -> int:
     if scenario.content_hash != rec["content_hash"]:
         raise ValueError(f"{what}: the scenario file changed since it was recorded")
     world = World(scenario.world, rec["seed"])
-    place_agents(world, {s: (c[0], c[1]) for s, c in rec["placements"].items()})
+    world.place({s: (c[0], c[1]) for s, c in rec["placements"].items()})
     if world.trajectory_hash() != rec["hash"]:
         raise ValueError(f"{what}: the start differs")
     for t in rec["ticks"]:

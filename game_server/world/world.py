@@ -391,6 +391,67 @@ class World:
                     self._rewards[i] += a.seat.reward.reached if a.reached else a.seat.reward.failed
             events.append(EpisodeEnded(tick, reason, detail or ""))
 
+    # ------------------------------------------------------------------ placing
+
+    def place(
+        self,
+        cells: Mapping[str, tuple[int, int]] | None = None,
+        *,
+        intentions: Mapping[str, str] | None = None,
+    ) -> None:
+        """Start seats elsewhere than their spawns, or with a given intention, before the first step.
+
+        The constructor puts every seat at its spawn and draws every intention from
+        its prior. A world that starts from a situation (a town occurrence starts
+        where people stand, with the intentions their quests give) places them here:
+        the seats' cells are set as if they had always stood there, the intentions
+        replace the drawn ones (the world generator is not drawn again, so the
+        trajectory stays a function of the seed, the placement and the actions), and
+        every goal is judged again at tick 0, as the constructor does.
+
+        Args:
+            cells: seat id -> ``(x, y)`` on the map; seats left out stay where they are.
+            intentions: seat id -> a value of that seat's intention variable.
+
+        Raises:
+            WorldError: if the world has stepped, a seat is unknown, a cell is off the
+                map or not walkable, two seats would share a cell, a seat has no
+                intention variable, or a value is not one of its intention's values.
+        """
+        if self.tick != 0:
+            raise WorldError(f"seats are placed before the first step (the world is at tick {self.tick})")
+        gm = self.map
+        final = {a.id: a.cell for a in self.agents}
+        for seat, xy in (cells or {}).items():
+            if seat not in self._index:
+                raise WorldError(f"unknown seat {seat!r} (seats: {', '.join(self.agent_ids)})")
+            x, y = int(xy[0]), int(xy[1])
+            if not (0 <= x < gm.width and 0 <= y < gm.height) or not gm.passable[gm.index(x, y)]:
+                raise WorldError(f"seat {seat!r}: cell {[x, y]} is not walkable on {self.spec.name!r}'s map")
+            final[seat] = gm.index(x, y)
+        if len(set(final.values())) != len(final):
+            taken = {aid: list(gm.xy(c)) for aid, c in final.items()}
+            raise WorldError(f"two seats would share a cell: {taken}")
+        drawn: dict[str, tuple[str, Any]] = {}
+        for seat, value in (intentions or {}).items():
+            a = self.agent(seat)
+            if a.seat.intention is None:
+                raise WorldError(f"seat {seat!r} has a fixed goal, no intention to set")
+            if value not in a.seat.goals:
+                raise WorldError(
+                    f"seat {seat!r}: {value!r} is not a value of intention {a.seat.intention!r} "
+                    f"(values: {', '.join(a.seat.goals)})"
+                )
+            drawn[seat] = (value, a.seat.goals[value])
+        for a in self.agents:
+            a.cell = a.prev_cell = final[a.id]
+            a.reached, a.tick_reached = False, None
+            if a.id in drawn:
+                a.intention, a.goal = drawn[a.id]
+        self._occupied = {a.cell: a.index for a in self.agents}
+        for a in self.agents:
+            self._update_goal(a, 0, [])
+
     # ------------------------------------------------------------------ talking
 
     def say(self, agent_id: str, text: str) -> None:
