@@ -115,10 +115,17 @@ class ControllerContext:
             plays and a policy NPC plans with (with a people model already applied, if
             any; ``None`` where the caller has only a world spec: kinds that need a
             model then refuse to build).
+        observed_start: the seat's world does not start at the scenario's fixed start
+            but from a situation (a town occurrence starts where people stand, with
+            objects as they are): a controller that tracks a belief initialises it
+            from what it sees at its first tick (the world read through the scenario's
+            abstraction, hidden variables from their priors), not from the model's
+            initial state. ``False``: the scenario's start.
     """
 
     seat: str
     scenario: Scenario | None = None
+    observed_start: bool = False
 
 
 #: ``factory(name, context) -> controller``: builds a controller from its full name (``scripted:polite``).

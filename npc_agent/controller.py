@@ -344,6 +344,9 @@ class PolicyController:
         agent_id: the NPC's seat.
         tracker: also run a goal tracker (:mod:`npc_agent.tracking`) and log its
             posterior in ``last_decision["goals"]``.
+        observed_start: start each episode's belief from what the NPC sees at its
+            first tick (:func:`npc_agent.situated.observed_belief`: a town occurrence
+            that starts from a situation) instead of the model's initial belief.
 
     Attributes:
         resyncs: this episode's belief updates that hit an observation of zero
@@ -352,8 +355,10 @@ class PolicyController:
         decisions: this episode's decisions so far.
     """
 
-    def __init__(self, plan: Plan, agent_id: str, *, tracker: bool = True) -> None:
+    def __init__(self, plan: Plan, agent_id: str, *, tracker: bool = True, observed_start: bool = False) -> None:
         self.plan = plan
+        self.observed_start = observed_start
+        self.start: dict[str, Any] = {"from": "model", "seen": {}}
         self.agent_id = agent_id
         self.kind = plan.kind
         pomdp = plan.compiled.pomdp
@@ -375,6 +380,11 @@ class PolicyController:
         hz = float(world.tick_hz)
         self.k = max(1, int(round(self.plan.report["dt"] * hz)))
         self.belief_vector = self._pomdp.initial.copy()
+        self.start = {"from": "model", "seen": {}}
+        if self.observed_start:
+            from npc_agent.situated import observed_belief
+
+            self.belief_vector, self.start = observed_belief(self.plan.compiled, world, self.agent_id)
         self._last_action: int | None = None
         self._next = world.tick
         self._macro = MacroStep(world, self.agent_id, courtesy=self.plan.options.courtesy)
@@ -458,6 +468,8 @@ class PolicyController:
             "intentions": hidden,
             "marginals": marg,
         }
+        if how == "initial":
+            self.last_decision["start"] = self.start
         return self.last_decision
 
     def act(self, world: World, rng: np.random.Generator) -> Action:

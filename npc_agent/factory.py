@@ -160,9 +160,11 @@ def npc_controller(
             f"seat {context.seat!r}: controller {name!r} needs the scenario it plays "
             "(build it with a ControllerContext that has one, not from a bare world spec)"
         )
+    start = context.observed_start
     if options is None and plans is not None and kind in plans:
-        return PolicyController(plans[kind], context.seat)
-    return PolicyController(plan_for(kind, context.scenario, options or PlanOptions()), context.seat)
+        return PolicyController(plans[kind], context.seat, observed_start=start)
+    plan = plan_for(kind, context.scenario, options or PlanOptions())
+    return PolicyController(plan, context.seat, observed_start=start)
 
 
 def make_named_controller(name: str, context: ControllerContext) -> PolicyController | ReactiveController:

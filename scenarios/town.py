@@ -40,7 +40,7 @@ cells a level.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
@@ -48,6 +48,7 @@ from scenarios.durations import DURATION_HINT, DurationError, TimeBase, parse_du
 from scenarios.errors import ScenarioError
 from scenarios.loader import Scenario, load_scenario
 from scenarios.source import YamlDoc, parse_yaml
+from scenarios.town_agents import NpcSpec, QuestSpec, parse_npcs, parse_quests
 from scenarios.world_fields import FieldReader, show
 from scenarios.world_map import TILES, MapSpec, parse_map
 
@@ -154,6 +155,8 @@ class TownSpec:
         zones: zone id -> zone, in file order.
         max_people: most people (persons and NPCs) at once.
         doc: its description.
+        quests: quest id -> quest (:mod:`scenarios.town_agents`), in file order.
+        npcs: NPC id -> the agent the town drives itself, in file order.
     """
 
     name: str
@@ -163,6 +166,8 @@ class TownSpec:
     zones: Mapping[str, ZoneSpec]
     max_people: int = 64
     doc: str = ""
+    quests: Mapping[str, QuestSpec] = field(default_factory=dict)
+    npcs: Mapping[str, NpcSpec] = field(default_factory=dict)
 
 
 def list_towns() -> list[str]:
@@ -202,7 +207,7 @@ def load_town_text(text: str, file: str = "<string>") -> TownSpec:
     doc = parse_yaml(text, file)
     p = FieldReader(doc)
     top = p.mapping(doc.data, (), "a town")
-    p.keys(top, (), ("name", "doc", "tick_hz", "max_people", "levels", "zones"))
+    p.keys(top, (), ("name", "doc", "tick_hz", "max_people", "levels", "zones", "quests", "npcs"))
     for req in ("tick_hz", "levels", "zones"):
         if req not in top:
             raise p.err((), f"a town needs {req!r}")
@@ -228,7 +233,12 @@ def load_town_text(text: str, file: str = "<string>") -> TownSpec:
                 raise p.err(
                     lpath, f"a link joins two zones of one scenario; {z.link_to!r} plays {target.scenario.name!r}"
                 )
-    return TownSpec(name, file, tick_hz, levels, zones, max_people, str(top.get("doc", "")))
+    kw = {"zones": zones, "levels": levels, "tick_hz": tick_hz}
+    quests = parse_quests(p, top["quests"], **kw) if "quests" in top else {}
+    npcs = parse_npcs(p, top["npcs"], **kw) if "npcs" in top else {}
+    if len(npcs) > max_people:
+        raise p.err(("npcs",), f"{len(npcs)} NPCs; the town holds at most max_people={max_people}")
+    return TownSpec(name, file, tick_hz, levels, zones, max_people, str(top.get("doc", "")), quests, npcs)
 
 
 def _levels(doc: YamlDoc, p: FieldReader, raw: Any) -> dict[str, MapSpec]:

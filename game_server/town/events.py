@@ -10,12 +10,25 @@ map's coordinates (as the per-encounter log keeps it) with the zone's offset.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from game_server.world.events import Event
 
-__all__ = ["Joined", "Left", "OccurrenceEnded", "OccurrenceStarted", "OnLevel", "Rode", "ZoneEvent"]
+__all__ = [
+    "AgentAdded",
+    "ErrandDone",
+    "Joined",
+    "Left",
+    "OccurrenceEnded",
+    "OccurrenceStarted",
+    "OnLevel",
+    "QuestCompleted",
+    "QuestGiven",
+    "QuestStepDone",
+    "Rode",
+    "ZoneEvent",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,7 +53,12 @@ class Left(Event):
 
 @dataclass(frozen=True, slots=True)
 class OccurrenceStarted(Event):
-    """Occurrence ``number`` of ``zone``'s ``scenario`` started; ``cast`` maps town ids to seats."""
+    """Occurrence ``number`` of ``zone``'s ``scenario`` started; ``cast`` maps town ids to seats.
+
+    ``intentions``: town id -> the intention their quest or routine set for their seat
+    (the others' the world drew); ``kinds``: town id -> the controller name that plays
+    a town agent's seat.
+    """
 
     type: ClassVar[str] = "occurrence_started"
     zone: str
@@ -48,6 +66,8 @@ class OccurrenceStarted(Event):
     scenario: str
     cast: dict[str, str]
     extras: tuple[str, ...]
+    intentions: dict[str, str] = field(default_factory=dict)
+    kinds: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,3 +111,57 @@ class OnLevel(Event):
     type: ClassVar[str] = "street"
     level: str
     event: dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class AgentAdded(Event):
+    """``person`` is an agent the town drives itself (after its ``joined``): ``kind`` plays its seats."""
+
+    type: ClassVar[str] = "agent_added"
+    person: str
+    kind: str
+    routine: tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class QuestGiven(Event):
+    """``person`` was given quest ``quest``: its text, steps and the intentions its steps are played with."""
+
+    type: ClassVar[str] = "quest_given"
+    person: str
+    quest: str
+    text: str
+    steps: tuple[str, ...]
+    intentions: dict[int, str]
+
+
+@dataclass(frozen=True, slots=True)
+class QuestStepDone(Event):
+    """``person`` did step ``index`` (``text``) of quest ``quest`` (in ``zone``, or on a walk: ``None``)."""
+
+    type: ClassVar[str] = "quest_step"
+    person: str
+    quest: str
+    index: int
+    text: str
+    zone: str | None
+
+
+@dataclass(frozen=True, slots=True)
+class QuestCompleted(Event):
+    """``person`` did every step of quest ``quest``."""
+
+    type: ClassVar[str] = "quest_completed"
+    person: str
+    quest: str
+
+
+@dataclass(frozen=True, slots=True)
+class ErrandDone(Event):
+    """Agent ``person`` did step ``index`` (``text``) of its routine (in ``zone``, or a walk: ``None``)."""
+
+    type: ClassVar[str] = "errand_done"
+    person: str
+    index: int
+    text: str
+    zone: str | None

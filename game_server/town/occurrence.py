@@ -59,8 +59,11 @@ class OccurrenceRecord:
         seats: seat id -> ``{role, participant, controller}``: ``participant`` is the
             town id of who took the seat when it started (``None`` for an extra),
             ``controller`` is ``client`` (a town participant's actions) or ``local``
-            (an extra's controller; also after the participant left, see ``seat_changes``).
+            (a town agent's or an extra's controller; also after the participant left,
+            see ``seat_changes``), ``kind`` the controller's name (``client`` for a client).
         placements: seat id -> ``[x, y]`` where it started (scenario coordinates).
+        intentions: seat id -> the intention its taker's quest or routine set (the
+            others' were drawn by the world from the scenario's priors).
         hash: the world's trajectory hash after placement (before the first tick).
         ticks: per world tick, ``{tick, actions, positions, objects, events, hash}``.
         seat_changes: ``{tick, seat, event, participant}`` when a participant left.
@@ -79,6 +82,7 @@ class OccurrenceRecord:
     seats: dict[str, dict[str, Any]]
     placements: dict[str, list[int]]
     hash: str
+    intentions: dict[str, str] = field(default_factory=dict)
     ticks: list[dict[str, Any]] = field(default_factory=list)
     seat_changes: list[dict[str, Any]] = field(default_factory=list)
     end_tick: int | None = None
@@ -107,6 +111,12 @@ class Occurrence:
         town_hz: the town's ticks a second (a multiple of the scenario's).
         cast: town id -> ``(seat, (x, y) on the scenario map, display name)``.
         extras: the controller name for seats no town person takes (``scripted:polite``).
+        drivers: cast town id -> the controller name that plays their seat (a town
+            agent the world drives: its controller is built through the controller
+            contract with ``observed_start`` set, so a planning NPC starts its belief
+            from what it sees now); the other cast seats take their person's actions.
+        intentions: cast town id -> the intention their seat plays with (a quest's),
+            set on the world with :meth:`World.place`.
 
     Raises:
         ValueError: if the cast cannot be placed, an extra finds no free cell, or the
@@ -122,6 +132,9 @@ class Occurrence:
         town_hz: float,
         cast: Mapping[str, tuple[str, Cell, str]],
         extras: str,
+        *,
+        drivers: Mapping[str, str] | None = None,
+        intentions: Mapping[str, str] | None = None,
     ) -> None:
         assert zone.scenario.world is not None
         spec = zone.scenario.world
@@ -132,6 +145,12 @@ class Occurrence:
         self.start_tick = start_tick
         self.seat_of = {pid: seat for pid, (seat, _c, _n) in cast.items()}
         self.who = {seat: pid for pid, seat in self.seat_of.items()}
+        drivers = dict(drivers or {})
+        unknown = set(drivers) - set(cast)
+        if unknown:
+            raise ValueError(f"zone {zone.id!r}: drivers for people not cast: {sorted(unknown)}")
+        self.drivers = {self.seat_of[pid]: name for pid, name in drivers.items()}
+        self.intentions = {self.seat_of[pid]: v for pid, v in (intentions or {}).items()}
         # seats keep the scenario's names (as the per-encounter log and its replay have them); the town shows people's
         self.world = World(spec, seed)
         taken = {seat: cell for seat, cell, _n in cast.values()}
@@ -139,12 +158,15 @@ class Occurrence:
         for a in self.world.agents:
             if a.id not in cells:
                 cells[a.id] = self._free_cell(a.seat.spawn, set(cells.values()))
-        self.world.place(cells)
+        self.world.place(cells, intentions=self.intentions)
         self.controllers: dict[str, Controller] = {}
         self.rngs: dict[str, np.random.Generator] = {}
         for i, a in enumerate(self.world.agents):
             self.rngs[a.id] = np.random.default_rng([seed, 7, i])
-            if a.id not in self.who:
+            if a.id in self.drivers:  # a town agent: its kind's controller, its belief from what it sees now
+                ctx = ControllerContext(a.id, zone.scenario, observed_start=True)
+                self.controllers[a.id] = build_controller(self.drivers[a.id], ctx)
+            elif a.id not in self.who:
                 self.controllers[a.id] = build_controller(extras, ControllerContext(a.id, zone.scenario))
         self.pending: dict[str, Action] = {}
         self.record = OccurrenceRecord(
@@ -161,11 +183,13 @@ class Occurrence:
                 a.id: {
                     "role": a.role,
                     "participant": self.who.get(a.id),
-                    "controller": "client" if a.id in self.who else "local",
+                    "controller": "local" if a.id in self.controllers else "client",
+                    "kind": self.drivers.get(a.id, "client" if a.id in self.who else extras),
                 }
                 for a in self.world.agents
             },
             placements={seat: [x, y] for seat, (x, y) in cells.items()},
+            intentions=dict(self.intentions),
             hash=self.world.trajectory_hash(),
         )
 
@@ -218,8 +242,15 @@ class Occurrence:
         for seat, ctl in self.controllers.items():
             actions[seat] = ctl.act(w, self.rngs[seat])
         for seat in self.who:
-            actions[seat] = self.pending.get(seat, Action.STAY)
+            if seat not in self.controllers:
+                actions[seat] = self.pending.get(seat, Action.STAY)
         self.pending.clear()
+        beliefs = {}
+        for seat in self.drivers:
+            ctl = self.controllers.get(seat)
+            b = ctl.belief() if ctl is not None else None
+            if b is not None:
+                beliefs[seat] = dict(b)
         events = w.step(actions)
         snap = w.snapshot()
         self.record.ticks.append(
@@ -231,6 +262,7 @@ class Occurrence:
                 "objects": snap["objects"],
                 "events": [e.to_dict() for e in events],
                 "hash": w.trajectory_hash(),
+                "beliefs": beliefs or None,
             }
         )
         if w.done:
@@ -245,8 +277,10 @@ class Occurrence:
         seat = self.seat_of.pop(pid)
         del self.who[seat]
         self.pending.pop(seat, None)
+        self.drivers.pop(seat, None)
         self.controllers[seat] = build_controller(self.extras_name, ControllerContext(seat, self.zone.scenario))
         self.record.seats[seat]["controller"] = "local"
+        self.record.seats[seat]["kind"] = self.extras_name
         self.record.seat_changes.append(
             {"tick": self.world.tick, "town_tick": town_tick, "seat": seat, "event": "bye", "participant": pid}
         )
@@ -280,7 +314,7 @@ def replay_record(record: OccurrenceRecord | Mapping[str, Any]) -> int:
     if scenario.content_hash != rec["content_hash"]:
         raise ValueError(f"{what}: the scenario file changed since it was recorded")
     world = World(scenario.world, rec["seed"])
-    world.place({s: (c[0], c[1]) for s, c in rec["placements"].items()})
+    world.place({s: (c[0], c[1]) for s, c in rec["placements"].items()}, intentions=rec.get("intentions") or {})
     if world.trajectory_hash() != rec["hash"]:
         raise ValueError(f"{what}: the start differs")
     for t in rec["ticks"]:

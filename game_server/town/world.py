@@ -31,19 +31,36 @@ same ticks and same actions give the same :meth:`TownWorld.trajectory_hash` ever
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from game_server.town.events import Joined, Left, OccurrenceEnded, OccurrenceStarted, OnLevel, Rode, ZoneEvent
+from game_server.controllers import controller_kinds
+from game_server.town.agents import TownAgent, seat_controller
+from game_server.town.errands import Errand, Quest
+from game_server.town.events import (
+    AgentAdded,
+    ErrandDone,
+    Joined,
+    Left,
+    OccurrenceEnded,
+    OccurrenceStarted,
+    OnLevel,
+    QuestCompleted,
+    QuestGiven,
+    QuestStepDone,
+    Rode,
+    ZoneEvent,
+)
 from game_server.town.occurrence import Occurrence, OccurrenceRecord
 from game_server.world import Action, WorldError
 from game_server.world.events import Blocked, Bumped, Event, Moved
 from game_server.world.maps import ACTION_NAMES, GameMap
 from game_server.world.rules import resolve_moves
 from scenarios.town import TownSpec, ZoneSpec
+from scenarios.town_agents import CLIENT_KINDS, StepSpec
 
 __all__ = ["Person", "TownError", "TownWorld", "ZoneState"]
 
@@ -109,6 +126,9 @@ class TownWorld:
         seed: the seed of every draw (street contests, each occurrence's seed).
         extras: the controller name for seats no town person takes
             (:func:`game_server.controllers.build_controller`).
+        npcs: add the town file's ``npcs:`` as agents (:meth:`add_agent`) at tick 0.
+        kinds: town id -> controller kind, replacing the town file's kind of those
+            NPCs (a study runs one town with other kinds).
 
     Attributes:
         town: the town spec.
@@ -118,9 +138,19 @@ class TownWorld:
         people: town id -> :class:`Person`, in join order.
         zones: zone id -> :class:`ZoneState`, in file order.
         records: every finished occurrence's :class:`OccurrenceRecord`, in the order they ended.
+        agents: town id -> :class:`~game_server.town.agents.TownAgent`, the people the town drives.
+        quests: town id -> a person's quest (:class:`~game_server.town.errands.Errand`).
     """
 
-    def __init__(self, town: TownSpec, seed: int, *, extras: str = "scripted:polite") -> None:
+    def __init__(
+        self,
+        town: TownSpec,
+        seed: int,
+        *,
+        extras: str = "scripted:polite",
+        npcs: bool = True,
+        kinds: Mapping[str, str] | None = None,
+    ) -> None:
         self.town = town
         self.seed = int(seed)
         self.extras = extras
@@ -133,10 +163,31 @@ class TownWorld:
         self.records: list[OccurrenceRecord] = []
         self._started = 0
         self._pending: list[Event] = []
+        self.agents: dict[str, TownAgent] = {}
+        self.quests: dict[str, Errand] = {}
+        self._quests_given = 0
+        self._rings: dict[str, frozenset[int]] = {}
+        kinds = dict(kinds or {})
+        unknown = set(kinds) - set(town.npcs)
+        if unknown:
+            raise TownError(f"kinds for NPCs the town has not: {sorted(unknown)} (npcs: {', '.join(town.npcs)})")
+        if npcs:
+            for n in town.npcs.values():
+                self.add_agent(
+                    n.id, kind=kinds.get(n.id, n.kind), routine=n.routine, name=n.name, role=n.role, spawn=n.spawn
+                )
 
     # ------------------------------------------------------------------ people
 
-    def join(self, pid: str, *, name: str | None = None, role: str = "person", spawn: str | None = None) -> Cell:
+    def join(
+        self,
+        pid: str,
+        *,
+        name: str | None = None,
+        role: str = "person",
+        spawn: str | None = None,
+        quest: str | None = "auto",
+    ) -> Cell:
         """Put someone in the town at a free cell of a spawn point; a ``joined`` event comes with the next step.
 
         Args:
@@ -144,14 +195,28 @@ class TownWorld:
             name: display name (default: the id).
             role: ``person`` or ``npc``.
             spawn: a spawn point's name on any level (default: the first level's first spawn).
+            quest: the quest a person is given (:meth:`give_quest`): a quest id, ``auto``
+                (one of the town's quests, drawn from the town's quest generator; none
+                when the town declares none) or ``None`` (no quest). An NPC gets none.
 
         Returns:
             The cell they stand on (on the spawn's level).
 
         Raises:
-            TownError: if the id is taken or empty, the role or spawn is unknown, the
-                town is full, or every cell of the spawn is taken.
+            TownError: if the id is taken or empty, the role, spawn or quest is unknown,
+                the town is full, or every cell of the spawn is taken.
         """
+        if quest not in (None, "auto") and quest not in self.town.quests:
+            raise TownError(f"no quest {quest!r} (quests: {', '.join(self.town.quests) or 'none'})")
+        cell = self._join(pid, name, role, spawn)
+        if role == "person" and quest is not None and self.town.quests:
+            if quest == "auto":
+                pick = np.random.default_rng([self.seed, 5, self._quests_given])
+                quest = list(self.town.quests)[int(pick.integers(len(self.town.quests)))]
+            self.give_quest(pid, quest)
+        return cell
+
+    def _join(self, pid: str, name: str | None, role: str, spawn: str | None) -> Cell:
         if not isinstance(pid, str) or not pid or pid in self.people:
             raise TownError(f"cannot join as {pid!r}: the id is {'taken' if pid in self.people else 'not a name'}")
         if role not in ("person", "npc"):
@@ -191,7 +256,88 @@ class TownWorld:
         for zs in self.zones.values():
             zs.spent.discard(pid)
         del self.people[pid]
+        self.agents.pop(pid, None)
+        self.quests.pop(pid, None)
         self._pending.append(Left(self.tick, pid, zone))
+
+    def add_agent(
+        self,
+        pid: str,
+        *,
+        kind: str,
+        routine: Sequence[StepSpec | str],
+        name: str | None = None,
+        role: str = "npc",
+        spawn: str | None = None,
+    ) -> Cell:
+        """Add an agent the town drives itself: it walks its routine and plays its seats with ``kind``.
+
+        Args:
+            pid: its town id.
+            kind: the controller name its seats are played with when an occurrence
+                casts it (any kind of the controller registry: ``pogsmdp``,
+                ``reactive``, ``scripted:polite``...), or a client kind (``client``,
+                ``person``, ``remote``): a client of the host sends its moves in
+                :meth:`step` (see :mod:`game_server.town.agents`).
+            routine: its errands, looped: steps (:class:`~scenarios.town_agents.StepSpec`)
+                or zone ids (a zone step each).
+            name: display name (default: the id).
+            role: ``npc``, or ``person`` (a scripted town person: triggers for people admit it).
+            spawn: as :meth:`join`.
+
+        Returns:
+            The cell it stands on.
+
+        Raises:
+            TownError: as :meth:`join`; or if the kind is unknown to the controller
+                registry, or the routine is empty or names an unknown zone.
+        """
+        base = kind.split(":", 1)[0]
+        if kind not in CLIENT_KINDS and base not in controller_kinds():
+            known = ", ".join((*controller_kinds(), *CLIENT_KINDS))
+            raise TownError(f"agent {pid!r}: no controller kind {base!r} (kinds: {known})")
+        steps: list[StepSpec] = []
+        for st in routine:
+            if isinstance(st, str):
+                z = self.town.zones.get(st)
+                if z is None:
+                    raise TownError(f"agent {pid!r}: no zone {st!r} in its routine (zones: {', '.join(self.zones)})")
+                st = StepSpec(f"{z.scenario.name} at {st}", st, z.level)
+            steps.append(st)
+        if not steps:
+            raise TownError(f"agent {pid!r}: a routine needs at least one step")
+        cell = self._join(pid, name, role, spawn)
+        self.agents[pid] = TownAgent(pid, kind, Errand(pid, f"{pid}'s routine", tuple(steps), loop=True))
+        self._pending.append(AgentAdded(self.tick, pid, kind, tuple(s.text for s in steps)))
+        return cell
+
+    def give_quest(self, pid: str, quest: str) -> Quest:
+        """Give a person a quest (replacing any): its intentions are drawn now; a ``quest_given`` event follows.
+
+        Raises:
+            TownError: if the person or the quest is unknown.
+        """
+        p = self._person(pid)
+        spec = self.town.quests.get(quest)
+        if spec is None:
+            raise TownError(f"no quest {quest!r} (quests: {', '.join(self.town.quests) or 'none'})")
+        rng = np.random.default_rng([self.seed, 6, self._quests_given])
+        self._quests_given += 1
+        errand = Errand.quest(spec, self.town, p.role, rng)
+        self.quests[pid] = errand
+        v = errand.view()
+        self._pending.append(QuestGiven(self.tick, pid, quest, v.text, v.steps, v.intentions))
+        return v
+
+    def quest_of(self, pid: str) -> Quest | None:
+        """A person's quest as their quest log shows it (``.text``, ``.step``, ``.done``), or ``None``.
+
+        Raises:
+            TownError: if nobody of that id is in the town.
+        """
+        self._person(pid)
+        q = self.quests.get(pid)
+        return None if q is None else q.view()
 
     def _person(self, pid: str) -> Person:
         p = self.people.get(pid)
@@ -227,6 +373,9 @@ class TownWorld:
         parsed: dict[str, Action] = {}
         for pid, act in actions.items():
             self._person(pid)
+            ag = self.agents.get(pid)
+            if ag is not None and not ag.client:
+                raise TownError(f"{pid!r} is an agent the town drives ({ag.kind}); only a client kind takes moves")
             parsed[pid] = _action(pid, act)
         tick = self.tick + 1
         self.tick = tick
@@ -237,8 +386,10 @@ class TownWorld:
                 occ = self.zones[p.zone].occurrence
                 assert occ is not None
                 occ.submit(pid, act)
+        street = {**parsed, **self._agent_moves(parsed, tick)}
         for level in self.town.levels:
-            self._walk(level, tick, parsed, events)
+            self._walk(level, tick, street, events)
+        self._walk_steps(tick, events)
         for zs in self.zones.values():
             if zs.occurrence is not None and zs.occurrence.due(tick):
                 self._step_occurrence(zs, tick, events)
@@ -316,6 +467,7 @@ class TownWorld:
             zs.spent.add(pid)
             if p.cell in link:
                 p.riding = z.link_to
+            self._took_part(pid, z.id, goals[pid], tick, events)
         zs.objects = {oid: o.state for oid, o in occ.world.objects.items()}
         zs.ready_at = tick + z.cooldown_ticks
         zs.occurrence = None
@@ -362,8 +514,23 @@ class TownWorld:
             cast[p.id] = (seat, z.to_local(p.cell), p.name)
         number = self._started
         seed = int(np.random.default_rng([self.seed, 2, number]).integers(2**31 - 1))
+        assert z.scenario.world is not None
+        seats = z.scenario.world.seats
+        drivers = {
+            pid: seat_controller(self.agents[pid].kind, seats[c[0]].role)
+            for pid, c in cast.items()
+            if pid in self.agents and not self.agents[pid].client
+        }
+        intentions = {}
+        for pid, (seat, _c, _n) in cast.items():
+            errand = self.agents[pid].routine if pid in self.agents else self.quests.get(pid)
+            value = errand.intention_for(z.id) if errand is not None else None
+            if value is not None and value in seats[seat].goals:
+                intentions[pid] = value
         try:
-            occ = Occurrence(z, number, seed, tick, self.tick_hz, cast, self.extras)
+            occ = Occurrence(
+                z, number, seed, tick, self.tick_hz, cast, self.extras, drivers=drivers, intentions=intentions
+            )
         except ValueError:
             return  # no free cell for an extra: wait
         self._started += 1
@@ -371,8 +538,129 @@ class TownWorld:
         for pid in cast:
             self.people[pid].zone = z.id
         events.append(
-            OccurrenceStarted(tick, z.id, number, z.scenario.name, {pid: c[0] for pid, c in cast.items()}, tuple(free))
+            OccurrenceStarted(
+                tick,
+                z.id,
+                number,
+                z.scenario.name,
+                {pid: c[0] for pid, c in cast.items()},
+                tuple(free),
+                intentions,
+                drivers,
+            )
         )
+        for pid in cast:
+            if pid in self.agents:
+                self.agents[pid].occurrences += 1
+
+    def _errand(self, pid: str) -> Errand | None:
+        ag = self.agents.get(pid)
+        return ag.routine if ag is not None else self.quests.get(pid)
+
+    def _step_done(self, pid: str, errand: Errand, tick: int, events: list[Event]) -> None:
+        index = errand.index
+        s = errand.finish_step(tick)
+        if pid in self.agents:
+            events.append(ErrandDone(tick, pid, index, s.text, s.zone))
+            return
+        events.append(QuestStepDone(tick, pid, errand.id, index, s.text, s.zone))
+        if errand.done:
+            events.append(QuestCompleted(tick, pid, errand.id))
+
+    def _took_part(self, pid: str, zone: str, reached: bool, tick: int, events: list[Event]) -> None:
+        """An occurrence of ``zone`` that ``pid`` took part in ended: their errand's step may be done."""
+        ag = self.agents.get(pid)
+        if ag is not None and reached:
+            ag.goals += 1
+        errand = self._errand(pid)
+        step = errand.current if errand is not None else None
+        if errand is not None and step is not None and step.zone == zone and (reached or not step.need_goal):
+            self._step_done(pid, errand, tick, events)
+
+    def _walk_steps(self, tick: int, events: list[Event]) -> None:
+        """Walk steps are done on standing on their cell."""
+        for pid, p in self.people.items():
+            errand = self._errand(pid)
+            step = errand.current if errand is not None else None
+            if (
+                errand is not None
+                and step is not None
+                and step.cell is not None
+                and p.zone is None
+                and (p.level, p.cell) == (step.level, step.cell)
+                and tick >= errand.wait_until
+            ):
+                self._step_done(pid, errand, tick, events)
+
+    def _goal_cells(self, p: Person, step: StepSpec) -> frozenset[int]:
+        """Where an agent on the streets walks for ``step`` (empty: nowhere to go now)."""
+        gm = self.maps[p.level]
+        level = step.level
+        if level != p.level:  # by a lift: the lobby of a zone on this level linked to the step's level
+            via = [z for z in self.town.zones.values() if z.level == p.level and z.link_to is not None]
+            via = [z for z in via if self.town.zones[z.link_to].level == level]  # type: ignore[index]
+            return frozenset(gm.index(*c) for z in via for c in self._trigger_cells(z, p.role))
+        if step.cell is not None:
+            return frozenset({gm.index(*step.cell)})
+        assert step.zone is not None
+        zs = self.zones[step.zone]
+        if p.id in zs.spent:  # it took part here just now: out of the trigger regions first
+            return self._ring(zs.spec)
+        return frozenset(gm.index(*c) for c in self._trigger_cells(zs.spec, p.role))
+
+    @staticmethod
+    def _trigger_cells(z: ZoneSpec, role: str) -> frozenset[Cell]:
+        return frozenset(c for t in z.triggers if t.who in ("any", role) for c in t.cells)
+
+    def _ring(self, z: ZoneSpec) -> frozenset[int]:
+        """The walkable cells next to a zone's area, outside it (where one stands after leaving it)."""
+        ring = self._rings.get(z.id)
+        if ring is None:
+            gm = self.maps[z.level]
+            area = {gm.index(*c) for c in z.area}
+            ring = frozenset(j for i in area for j in gm.step_to[i][1:5] if j >= 0 and j not in area)
+            self._rings[z.id] = ring
+        return ring
+
+    def _agent_moves(self, given: Mapping[str, Action], tick: int) -> dict[str, Action]:
+        """The street moves of the agents the town drives this tick (id order; see :mod:`game_server.town.paths`)."""
+        out: dict[str, Action] = {}
+        if not self.agents:
+            return out
+        held: dict[str, set[int]] = {}
+        claimed: dict[str, set[int]] = {}
+        walls: dict[str, frozenset[int]] = {}
+        for q in self.people.values():
+            gm = self.maps[q.level]
+            here = gm.index(*q.cell)
+            held.setdefault(q.level, set()).add(here)
+            a = given.get(q.id)
+            if q.zone is None and a is not None and a not in (Action.STAY, Action.INTERACT):
+                j = gm.step_to[here][a]
+                if j >= 0:
+                    claimed.setdefault(q.level, set()).add(j)
+        for pid in sorted(self.agents):
+            ag = self.agents[pid]
+            p = self.people[pid]
+            if p.zone is not None or p.riding is not None or (ag.client and pid in given):
+                continue
+            errand = ag.routine
+            step = errand.current
+            if step is None or tick < errand.wait_until:
+                continue
+            gm = self.maps[p.level]
+            if p.level not in walls:
+                walls[p.level] = frozenset(self._blocked(p.level))
+            here = gm.index(*p.cell)
+            mine = held.setdefault(p.level, set())
+            mine.discard(here)
+            cl = claimed.setdefault(p.level, set())
+            a = ag.walker.move(gm, here, self._goal_cells(p, step), walls[p.level], mine, cl, tick)
+            mine.add(here)
+            if a is not Action.STAY:
+                out[pid] = a
+                cl.add(gm.step_to[here][a])
+        return out
 
     def _update_spent(self) -> None:
         for zs in self.zones.values():
@@ -474,6 +762,9 @@ class TownWorld:
             ),
             self._started,
             len(self.records),
+            tuple(ag.state() for ag in self.agents.values()),
+            tuple((pid, q.state()) for pid, q in self.quests.items()),
+            self._quests_given,
             repr(self.rng.bit_generator.state),
             tuple(repr(e.to_dict()) for e in self._pending),
         )

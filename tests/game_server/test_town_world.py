@@ -18,7 +18,7 @@ BRIDGE_WEST = (39, 8)  # bridge_north's west end
 
 
 def _town(seed: int = 1) -> TownWorld:
-    return TownWorld(TOWN, seed)
+    return TownWorld(TOWN, seed, npcs=False)
 
 
 def _walk_until(
@@ -191,7 +191,7 @@ def test_bad_actions_change_nothing() -> None:
 
 def _script(seed: int) -> tuple[list[str], list[dict]]:
     """Four people head for four zones; one leaves, one joins; 300 ticks. Hashes every tick and the records."""
-    town = TownWorld(TOWN, seed)
+    town = TownWorld(TOWN, seed, npcs=False)
     goals = {"a": BAKERY_DOOR, "b": BRIDGE_WEST, "c": LIFT_LOBBY, "d": (5, 35)}
     for pid in goals:
         town.join(pid)
@@ -240,7 +240,7 @@ def test_a_busy_town_keeps_its_invariants() -> None:
     a cell, nobody off an occurrence stands on a running zone, every occurrence's record replays."""
     import numpy as np
 
-    town = TownWorld(TOWN, 21)
+    town = TownWorld(TOWN, 21, npcs=False)
     rng = np.random.default_rng(21)
     spots = [BAKERY_DOOR, BRIDGE_WEST, LIFT_LOBBY, (5, 35), (39, 32), (53, 8), (53, 32), (70, 20), (14, 14)]
     goals: dict[str, tuple[int, int]] = {}
@@ -287,7 +287,7 @@ def test_occurrence_logs_verify_with_todays_replay(tmp_path) -> None:
     from game_server.session_log import read_log
     from game_server.town.logs import write_occurrence_log
 
-    town = TownWorld(TOWN, 8)
+    town = TownWorld(TOWN, 8, npcs=False)
     town.join("alice")
     town.join("bob")
     _walk_until(town, {"alice": BAKERY_DOOR, "bob": LIFT_LOBBY}, lambda: len(town.occurrences()) == 2)

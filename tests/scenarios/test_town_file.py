@@ -163,3 +163,64 @@ def test_missing_town_and_bounded_text() -> None:
         load_town_text("name: x\n" + "#" * 1_100_000, "huge.yaml")
     with pytest.raises(ScenarioError, match="a town needs 'levels'"):
         load_town_text("name: x\ntick_hz: 4\nzones: {}\n", "x.yaml")
+
+
+def test_shipped_town_has_npcs_with_routines_and_quests() -> None:
+    town = load_town("harbour")
+    assert len(town.npcs) >= 4
+    assert len({n.kind for n in town.npcs.values()}) >= 3
+    for n in town.npcs.values():
+        assert len(n.routine) >= 2 and len({s.zone for s in n.routine if s.zone}) >= 1
+    parcel = town.quests["parcel"]
+    assert [s.zone for s in parcel.steps] == ["lift_ground", "lift_upper", "post_office"]
+    assert parcel.steps[1].intention == "exit" and not parcel.steps[1].need_goal
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "words"),
+    [
+        (
+            "{zone: bakery, wait: 4 s,",
+            "{zone: bakehouse, wait: 4 s,",
+            "npcs.baker.routine[0].zone",
+            "no zone 'bakehouse'",
+        ),
+        (
+            "{to: [70, 20], level: ground,",
+            "{to: [60, 20], level: ground,",
+            "npcs.baker.routine[1].to",
+            "not a walkable",
+        ),
+        ("{to: [70, 20], level: ground,", "{to: [70, 20], level: attic,", "npcs.baker.routine[1].level", "no level"),
+        ("wait: 4 s, text", "wait: soon, text", "npcs.baker.routine[0].wait", "expected"),
+        (
+            "    kind: reactive\n    spawn: homes",
+            "    kind: reactive\n    spawn: garden",
+            "npcs.baker.spawn",
+            "no spawn",
+        ),
+        (
+            "{zone: grocer, intention: queuing, text",
+            "{zone: grocer, intention: hungry, text",
+            "quests.groceries.steps[0].intention",
+            "no seat with intention value 'hungry'",
+        ),
+        (
+            '{zone: bridge_north, text: "Cross the north bridge to the houses"}',
+            '{zone: bridge_north, intention: exit, text: "Cross"}',
+            "quests.bread.steps[1].intention",
+            "values: cross, wait",
+        ),
+        ("    text: Take the parcel", "    txt: Take the parcel", "quests.parcel.txt", "unknown field 'txt'"),
+    ],
+)
+def test_bad_npcs_and_quests_name_file_line_and_field(
+    tmp_path: Path, old: str, new: str, field: str, words: str
+) -> None:
+    bad, path = _broken(tmp_path, old, new)
+    with pytest.raises(ScenarioError) as info:
+        load_town_text(bad, str(path))
+    e = info.value
+    assert (e.file, e.path) == (str(path), field), str(e)
+    assert words in e.message, str(e)
+    assert e.line > 150 and str(e).startswith(f"{path}:{e.line}:")

@@ -53,7 +53,7 @@ levels:
         #...#...........#.......................~~~~~~~~~~~~............#.............#....#
         #...#.#########.#.......................~~~~~~~~~~~~............###############....#
         #.......................................~~~~~~~~~~~~...............................#
-        #.......................................~~~~~~~~~~~~...............................#
+        #...................hhhhhhhh............~~~~~~~~~~~~...............................#
         #.......................................~~~~~~~~~~~~...............................#
         #.......................................~~~~~~~~~~~~...............................#
         ####################################################################################
@@ -67,6 +67,7 @@ levels:
         "+": door
         C: counter
         s: {tile: floor, region: square, spawn: square}
+        h: {tile: floor, spawn: homes}
       regions:
         bakery_door: {rect: [21, 11, 21, 11]}
         grocer_door: {rect: [5, 35, 5, 35]}
@@ -166,3 +167,75 @@ zones:
       - {region: office_door, seats: [player_0, player_1], who: person}
       - {region: office_door, seats: [npc_0], who: npc}
     cooldown: 10 s
+
+# ---------------------------------------------------------------- quests and NPCs (scenarios/town_agents.py)
+# A person who joins gets one of these quests; a zone step without an intention is
+# played with one drawn from the scenario's prior when the quest is given.
+quests:
+  parcel:
+    text: Take the parcel to the office on the second floor
+    steps:
+      - {zone: lift_ground, text: "Take the lift up to the second floor"}
+      - {zone: lift_upper, intention: exit, goal: any, text: "Get off the lift upstairs"}
+      - {zone: post_office, intention: queuing, text: "Hand the parcel in at the post office counter"}
+  bread:
+    text: Buy bread before the shop closes, then cross the bridge
+    steps:
+      - {zone: bakery, text: "Buy bread at the bakery before it closes"}
+      - {zone: bridge_north, text: "Cross the north bridge to the houses"}
+  groceries:
+    text: Do the shopping at the grocer, then visit the houses over the south bridge
+    steps:
+      - {zone: grocer, intention: queuing, text: "Get served at the grocer before it closes"}
+      - {zone: bridge_south, text: "Cross the south bridge"}
+      - {to: [70, 38], level: ground, text: "Knock at the houses by the south-east corner"}
+
+# NPCs the town drives itself: each walks its routine (looped) around people and plays
+# the seat an occurrence casts it into with its kind (comity arena --town --kinds
+# replaces the kinds for a study).
+npcs:
+  courier:
+    name: Cora the courier
+    kind: pogsmdp
+    spawn: homes
+    routine:
+      - {zone: lift_ground, text: "Ride the lift up"}
+      - {zone: lift_upper, intention: exit, goal: any, text: "Get off upstairs"}
+      - {zone: post_office, wait: 2 s, text: "Collect the post"}
+      - {zone: lift_upper, text: "Ride the lift down"}
+      - {zone: lift_ground, intention: exit, goal: any, text: "Get off downstairs"}
+  baker:
+    name: Bo the baker's boy
+    kind: reactive
+    spawn: homes
+    routine:
+      - {zone: bakery, wait: 4 s, text: "Fetch flour from the bakery"}
+      - {to: [70, 20], level: ground, wait: 6 s, text: "Deliver rolls by the east road"}
+      - {zone: bridge_north, text: "Cross back over the north bridge"}
+  ferryman:
+    name: Finn the ferryman
+    kind: pomdp
+    spawn: homes
+    routine:
+      - {zone: bridge_south, wait: 2 s, text: "Cross the south bridge"}
+      - {to: [76, 30], level: ground, wait: 8 s, text: "Check the east moorings"}
+      - {zone: bridge_north, wait: 2 s, text: "Cross the north bridge"}
+      - {to: [10, 16], level: ground, wait: 8 s, text: "Check the west moorings"}
+  grocer_boy:
+    name: Gus
+    kind: reactive
+    spawn: homes
+    routine:
+      - {zone: grocer, wait: 3 s, text: "Buy apples at the grocer"}
+      - {to: [30, 14], level: ground, wait: 10 s, text: "Sit by the bakery"}
+  stroller:
+    name: Sal
+    role: person
+    kind: scripted:hesitant
+    spawn: homes
+    routine:
+      - {zone: bakery, intention: browsing, goal: any, text: "Look in at the bakery"}
+      - {to: [28, 24], level: ground, wait: 5 s, text: "Stroll to the square"}
+      - {zone: bridge_north, intention: wait, text: "Cross the north bridge, letting others go first"}
+      - {to: [75, 16], level: ground, wait: 5 s, text: "Stroll by the houses"}
+      - {zone: bridge_north, intention: wait, text: "Cross back"}
