@@ -198,9 +198,12 @@ def load_world_for(
         raise ReplayError(contents.path, f"header field 'seed' must be an integer, got {seed!r}")
     world = World(sc.world, seed)
     placements = header.get("placements")
-    if placements:  # a town occurrence starts where its people stood (game_server.town.logs)
+    if placements:  # a town occurrence starts where its people stood, with their quests' intentions
         try:
-            world.place({str(s): (int(c[0]), int(c[1])) for s, c in dict(placements).items()})
+            world.place(
+                {str(s): (int(c[0]), int(c[1])) for s, c in dict(placements).items()},
+                intentions={str(s): str(v) for s, v in dict(header.get("intentions") or {}).items()},
+            )
         except (ValueError, TypeError, IndexError, KeyError) as exc:
             raise ReplayError(contents.path, f"header field 'placements' cannot be applied: {exc}") from None
     return sc, world

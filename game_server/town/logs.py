@@ -3,8 +3,9 @@
 One occurrence's :class:`~game_server.town.occurrence.OccurrenceRecord` becomes one
 JSON Lines log in the format of :mod:`game_server.session_log` (header, one tick
 line per world tick, footer, hash chain). The header adds what a town occurrence
-has that a server instance does not: ``placements`` (where each seat started; the
-replay applies them with :meth:`game_server.world.World.place`) and, in
+has that a server instance does not: ``placements`` (where each seat started) and
+``intentions`` (the seats whose intention a quest or routine set; the replay
+applies both with :meth:`game_server.world.World.place`) and, in
 ``conditions``, the town, zone, occurrence number and the extras' controller. A
 tick's ``time`` is town time (town ticks over the town's rate): the town has no clock.
 """
@@ -77,6 +78,7 @@ def write_occurrence_log(
             map=list(scenario.world.map.rows),
             hash=record.hash,
             placements=record.placements,
+            intentions=record.intentions,
         )
         changes = list(record.seat_changes)
         for t in record.ticks:
@@ -104,7 +106,7 @@ def write_occurrence_log(
                     "events": t["events"],
                     "chat": [],
                     "hash": t["hash"],
-                    "beliefs": None,
+                    "beliefs": t.get("beliefs"),
                 }
             )
         log.footer(

@@ -209,3 +209,22 @@ def test_same_seed_same_town_trajectory_with_npcs_and_a_different_seed_differs()
     a, b = run(7), run(7)
     assert a == b
     assert run(8) != a
+
+
+def test_occurrences_with_npcs_and_quest_intentions_verify_with_todays_replay(tmp_path) -> None:
+    from game_server.replay import verify_log
+    from game_server.town import replay_record
+    from game_server.town.logs import write_occurrence_log
+
+    town = TownWorld(_quest_town(), 6, kinds=REACTIVE)
+    town.join("alice", spawn="square")
+    for _ in range(400):
+        cell = (21, 11) if not town.quest_of("alice").index else (30, 16)
+        town.step({"alice": town.step_toward("alice", cell)} if town.people["alice"].zone is None else {})
+    assert any(r.intentions for r in town.records) and any(
+        s["kind"] == "reactive" for r in town.records for s in r.seats.values()
+    )
+    for r in town.records:
+        assert replay_record(r) == len(r.ticks)
+        path = write_occurrence_log(r, tmp_path, town="harbour", town_hz=town.tick_hz, extras=town.extras)
+        assert verify_log(path).ok, (r.zone, r.intentions)
