@@ -7,7 +7,7 @@ from scenarios.world_spec import WorldSpec
 __all__ = ["SHIPPED_WORLDS", "shipped_world_spec"]
 
 #: The shipped scenarios that have a world.
-SHIPPED_WORLDS = ("elevator", "narrow_bridge", "queue")
+SHIPPED_WORLDS = ("elevator", "narrow_bridge", "queue", "auto_door")
 
 
 def shipped_world_spec(name: str) -> WorldSpec:

@@ -19,7 +19,7 @@ def test_shipped_town_loads_with_levels_and_zones() -> None:
     assert (ground.width, ground.height) >= (80, 40) and ground.width >= 80 and ground.height >= 40
     assert set(town.levels) == {"ground", "upper"}
     assert len(town.zones) >= 6
-    assert {z.scenario.name for z in town.zones.values()} == {"elevator", "narrow_bridge", "queue"}
+    assert {z.scenario.name for z in town.zones.values()} == {"elevator", "narrow_bridge", "queue", "auto_door"}
     lift, up = town.zones["lift_ground"], town.zones["lift_upper"]
     assert (lift.level, up.level, lift.link_to, up.link_to) == ("ground", "upper", "lift_upper", "lift_ground")
     # a zone's walkable cells carry the scenario's tiles on the town's map
@@ -188,10 +188,10 @@ def test_shipped_town_has_npcs_with_routines_and_quests() -> None:
         (
             "{to: [70, 20], level: ground,",
             "{to: [60, 20], level: ground,",
-            "npcs.baker.routine[1].to",
+            "npcs.baker.routine[3].to",
             "not a walkable",
         ),
-        ("{to: [70, 20], level: ground,", "{to: [70, 20], level: attic,", "npcs.baker.routine[1].level", "no level"),
+        ("{to: [70, 20], level: ground,", "{to: [70, 20], level: attic,", "npcs.baker.routine[3].level", "no level"),
         ("wait: 4 s, text", "wait: soon, text", "npcs.baker.routine[0].wait", "expected"),
         (
             "    kind: reactive\n    spawn: homes",

@@ -2,7 +2,8 @@ name: harbour
 doc: >
   A river town of 84x42 cells on the ground floor and a 40x16 upper floor. West of
   the river: a lift to the upper floor, a bakery and a grocer (each a queue at a
-  counter); two one-lane bridges cross the river; east of it, houses. Upstairs: the
+  counter); two one-lane bridges cross the river; east of it, houses, one with an
+  automatic door (an encounter zone). Upstairs: the
   lift's other end and the post office's counter. Each encounter zone places a
   shipped scenario's map on the town; walking into a zone's trigger region starts
   an occurrence of that scenario there while the rest of the town goes on.
@@ -168,6 +169,15 @@ zones:
       - {region: office_door, seats: [npc_0], who: npc}
     cooldown: 10 s
 
+  house:
+    scenario: auto_door
+    level: ground
+    at: [64, 4]                                # the house on the east road: its automatic door faces the street
+    triggers:
+      - {region: porch, seats: [npc_0]}        # stepping up to the door from the street: you go in
+      - {region: hall, seats: [player_0]}      # inside by the door: you are the one coming out
+    cooldown: 4 s
+
 # ---------------------------------------------------------------- quests and NPCs (scenarios/town_agents.py)
 # A person who joins gets one of these quests; a zone step without an intention is
 # played with one drawn from the scenario's prior when the quest is given.
@@ -210,7 +220,9 @@ npcs:
     spawn: homes
     routine:
       - {zone: bakery, wait: 4 s, text: "Fetch flour from the bakery"}
-      - {to: [70, 20], level: ground, wait: 6 s, text: "Deliver rolls by the east road"}
+      - {zone: house, wait: 2 s, text: "Deliver rolls to the house on the east road"}
+      - {zone: house, intention: exit, goal: any, text: "Come out of the house"}
+      - {to: [70, 20], level: ground, wait: 6 s, text: "Rest by the east road"}
       - {zone: bridge_north, text: "Cross back over the north bridge"}
   ferryman:
     name: Finn the ferryman
