@@ -71,6 +71,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="weight in [0, 1) of the heavy-tailed unmodelled-delay component mixed into every person "
         "delay of the policy NPCs' models (default 0: the authored delays)",
     )
+    town = parser.add_argument_group(
+        "town mode", "NPC kinds compared in one persistent town (npc_agent.town_arena), instead of one scenario"
+    )
+    town.add_argument(
+        "--town",
+        nargs="?",
+        const="harbour",
+        metavar="TOWN",
+        help="run the town arena in this town (a shipped town's name or a town file; default harbour)",
+    )
+    town.add_argument("--minutes", type=float, default=10.0, metavar="M", help="town minutes a run lasts (default 10)")
+    town.add_argument(
+        "--kinds", default="pogsmdp,reactive", metavar="K,K", help="NPC kinds compared (default pogsmdp,reactive)"
+    )
+    town.add_argument("--people", type=int, default=8, metavar="N", help="scripted town people (default 8)")
+    town.add_argument("--runs", type=int, default=3, metavar="R", help="runs per kind, paired by seed (default 3)")
     parser.add_argument("--json", action="store_true", help="print the summary and records as JSON")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr (preparing, the episode bar)")
     parser.add_argument("--plot", metavar="FILE.png", help="write a plot of the summary")
@@ -102,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
     from planner.core.errors import PlannerError
     from scenarios.people_model import people_model_info
 
+    if args.town is not None:
+        return _run_town(args)
     try:
         overrides = parse_overrides(args.set)
     except ScenarioArgumentError as exc:
@@ -207,4 +225,66 @@ def run(args: argparse.Namespace) -> int:
             )
         except OSError as exc:
             return _error(f"--track-plot {args.track_plot}: {exc}")
+    return 0
+
+
+def _run_town(args: argparse.Namespace) -> int:
+    """``comity arena --town``: the town arena (:mod:`npc_agent.town_arena`). Returns 0, or 2 on bad input."""
+    from npc_agent.controller import KINDS, PlanOptions
+    from npc_agent.population_file import load_population
+    from npc_agent.town_arena import TownArenaConfig, format_town_table, run_town_arena, summarize_town
+    from planner.core.errors import PlannerError
+    from scenarios.errors import ScenarioError
+
+    kinds = tuple(k.strip() for k in args.kinds.split(",") if k.strip())
+    if not kinds:
+        return _error("--kinds: no NPC kind given")
+    for k in kinds:
+        if k not in KINDS and not k.startswith("scripted:"):
+            return _error(f"--kinds: unknown NPC kind {k!r} (one of: {', '.join(KINDS)}, or scripted:PRESET)")
+    players = "scripted:polite" if args.players == "scripted" else args.players
+    try:
+        load_population(players)
+    except (ValueError, ScenarioError) as exc:
+        return _error(f"--players: {exc}")
+    if args.minutes <= 0 or args.runs < 1 or args.people < 0:
+        return _error("--minutes and --runs must be positive, --people at least 0")
+    cfg = TownArenaConfig(
+        town=args.town,
+        kinds=kinds,
+        minutes=args.minutes,
+        people=args.people,
+        players=players if players.startswith("scripted:") else f"scripted:{players}",
+        runs=args.runs,
+        seed=args.seed,
+        options=PlanOptions(
+            solver=args.solver, time_limit=args.time_limit, courtesy=not args.no_courtesy, shield=not args.no_shield
+        ),
+    )
+    try:
+        runs = run_town_arena(cfg, progress=not args.quiet)
+    except ScenarioError as exc:
+        return _error(str(exc))
+    except (ValueError, PlannerError) as exc:
+        return _error(str(exc))
+    summary = summarize_town(runs)
+    if args.json:
+        out = {
+            "town": args.town,
+            "kinds": list(kinds),
+            "minutes": args.minutes,
+            "people": args.people,
+            "players": cfg.players,
+            "runs": args.runs,
+            "seed": args.seed,
+            "summary": summary,
+            "records": runs,
+        }
+        print(json.dumps(_clean(out)))
+    else:
+        print(
+            f"town {args.town}: {', '.join(kinds)} for every NPC, {args.people} people ({cfg.players}), "
+            f"{args.minutes:g} town minutes, {args.runs} paired runs, seed {args.seed}"
+        )
+        print(format_town_table(summary))
     return 0

@@ -216,6 +216,18 @@ class TownWorld:
             self.give_quest(pid, quest)
         return cell
 
+    def free_spawn_cell(self, spawn: str) -> Cell | None:
+        """The cell someone joining at ``spawn`` would take now, or ``None`` when every cell of it is taken.
+
+        Raises:
+            TownError: if no level has a spawn point of that name.
+        """
+        for level, mp in self.town.levels.items():
+            if spawn in mp.spawns:
+                held = self._held(level)
+                return next((c for c in mp.spawns[spawn] if c not in held), None)
+        raise TownError(f"no spawn {spawn!r}")
+
     def _join(self, pid: str, name: str | None, role: str, spawn: str | None) -> Cell:
         if not isinstance(pid, str) or not pid or pid in self.people:
             raise TownError(f"cannot join as {pid!r}: the id is {'taken' if pid in self.people else 'not a name'}")
