@@ -323,6 +323,38 @@ class TownWorld:
         self._pending.append(AgentAdded(self.tick, pid, kind, tuple(s.text for s in steps)))
         return cell
 
+    def warm_up(self) -> int:
+        """Build, once, every controller an agent's kind would play each zone's NPC seat with.
+
+        A planning kind compiles and solves a zone's scenario when its controller is
+        first built (cached on disk and shared in the process by the kind's factory,
+        one plan per scenario content hash). A shell calls this before its first tick
+        so that no occurrence start waits for a solve.
+
+        Returns:
+            The number of distinct (kind, scenario) pairs built.
+
+        Raises:
+            ValueError: if a factory refuses (see :func:`game_server.controllers.build_controller`).
+        """
+        from game_server.controllers import ControllerContext, build_controller
+
+        done: set[tuple[str, str]] = set()
+        for ag in self.agents.values():
+            if ag.client:
+                continue
+            for z in self.town.zones.values():
+                world = z.scenario.world
+                assert world is not None
+                for t in z.triggers:
+                    for seat in t.seats:
+                        name = seat_controller(ag.kind, world.seats[seat].role)
+                        key = (name, z.scenario.content_hash)
+                        if key not in done:
+                            build_controller(name, ControllerContext(seat, z.scenario, observed_start=True))
+                            done.add(key)
+        return len(done)
+
     def give_quest(self, pid: str, quest: str) -> Quest:
         """Give a person a quest (replacing any): its intentions are drawn now; a ``quest_given`` event follows.
 

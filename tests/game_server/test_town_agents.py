@@ -228,3 +228,23 @@ def test_occurrences_with_npcs_and_quest_intentions_verify_with_todays_replay(tm
         assert replay_record(r) == len(r.ticks)
         path = write_occurrence_log(r, tmp_path, town="harbour", town_hz=town.tick_hz, extras=town.extras)
         assert verify_log(path).ok, (r.zone, r.intentions)
+
+
+def test_warm_up_builds_each_kind_once_per_scenario_before_the_first_tick() -> None:
+    built: list[tuple[str, str]] = []
+
+    class _Still:
+        def act(self, world, rng):
+            return Action.STAY
+
+        def belief(self):
+            return None
+
+    register_controller("still", lambda name, ctx: (built.append((name, ctx.scenario.content_hash)), _Still())[1])
+    town = TownWorld(TOWN, 1, npcs=False)
+    town.add_agent("a", kind="still", routine=["bakery"], spawn="square")
+    town.add_agent("b", kind="still", routine=["grocer"], spawn="square")
+    n = town.warm_up()
+    hashes = {z.scenario.content_hash for z in TOWN.zones.values()}
+    assert n == len(hashes) == len(built) and {h for _n, h in built} == hashes
+    assert town.tick == 0
