@@ -21,6 +21,8 @@
         link: {region: cabin, to: lift_upper}   # who is in the cabin when it ends rides to lift_upper
         cooldown: 6 s               # after an occurrence, before the zone can start again
         idle: {lift_door: closed}   # the objects' states between occurrences (default: initial)
+    quests: {...}                   # errands given to people (scenarios.town_agents)
+    npcs: {...}                     # agents the town drives, with a kind and a routine (scenarios.town_agents)
 
 A zone's scenario map must fit on its level at ``at`` and agree with the level's
 tiles there: every cell the scenario can walk on (and every interior wall, water
