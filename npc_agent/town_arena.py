@@ -38,12 +38,14 @@ import numpy as np
 from game_server.town import TownWorld
 from game_server.town.errands import draw_intentions
 from npc_agent.arena import episode_seed
-from npc_agent.arena_stats import _wilcoxon, mean_ci, summarize
+from npc_agent.arena_stats import _cell, _wilcoxon, mean_ci, summarize
 from npc_agent.controller import KINDS, POLICY_KINDS, PlanOptions
 from npc_agent.progress import ProgressLine
 from scenarios.town import TownSpec, load_town
 
 __all__ = ["TOWN_METRICS", "TownArenaConfig", "format_town_table", "play_town_run", "run_town_arena", "summarize_town"]
+
+_NONE = {"mean": math.nan, "lo": math.nan, "hi": math.nan, "n": 0}
 
 #: Town-level measures of a run (per hour of town time).
 TOWN_METRICS = (
@@ -286,13 +288,6 @@ def summarize_town(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return {"kinds": kinds, "tests": tests}
 
 
-def _cell(s: dict[str, Any] | None, digits: int = 1, pct: bool = False) -> str:
-    if not s or s.get("n", 0) == 0 or not math.isfinite(s["mean"]):
-        return "-"
-    k = 100.0 if pct else 1.0
-    return f"{s['mean'] * k:.{digits}f} [{s['lo'] * k:.{digits}f},{s['hi'] * k:.{digits}f}]"
-
-
 def format_town_table(summary: dict[str, Any]) -> str:
     """The summary as two plain-text tables (occurrences, town) and the paired tests."""
     occ_cols = [
@@ -324,7 +319,7 @@ def format_town_table(summary: dict[str, Any]) -> str:
     lines += table(
         ["kind", "n", *(c[0] for c in occ_cols)],
         [
-            [k, str(e["occurrences_n"]), *(_cell(e["occurrences"].get(m), d, p) for _, m, d, p in occ_cols)]
+            [k, str(e["occurrences_n"]), *(_cell(e["occurrences"].get(m, _NONE), d, p) for _, m, d, p in occ_cols)]
             for k, e in kinds.items()
         ],
     )
