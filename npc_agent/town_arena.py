@@ -37,11 +37,13 @@ import numpy as np
 
 from game_server.town import TownWorld
 from game_server.town.errands import draw_intentions
+from game_server.town.events import OnLevel
 from npc_agent.arena import episode_seed
 from npc_agent.arena_stats import _cell, _wilcoxon, mean_ci, summarize
 from npc_agent.controller import KINDS, POLICY_KINDS, PlanOptions
 from npc_agent.progress import ProgressLine
 from scenarios.town import TownSpec, load_town
+from scenarios.town_agents import StepSpec
 
 __all__ = ["TOWN_METRICS", "TownArenaConfig", "format_town_table", "play_town_run", "run_town_arena", "summarize_town"]
 
@@ -128,7 +130,7 @@ def prepare_town_plans(town: TownSpec, kinds: Sequence[str], options: PlanOption
     return n
 
 
-def _people_routines(town: TownSpec, n: int, seed: int) -> list[tuple[str, tuple]]:
+def _people_routines(town: TownSpec, n: int, seed: int) -> list[tuple[str, tuple[StepSpec, ...]]]:
     quests = list(town.quests.values())
     if not quests:
         raise ValueError(f"town {town.name!r} declares no quests for its people to do")
@@ -199,10 +201,10 @@ def play_town_run(config: TownArenaConfig, town: TownSpec, kind: str, index: int
             )
             waiting.pop(0)
         for e in world.step({}):
-            if e.type == "street" and e.event["type"] == "bumped" and e.event["agent"] in bumps:
+            if isinstance(e, OnLevel) and e.event["type"] == "bumped" and e.event["agent"] in bumps:
                 bumps[e.event["agent"]] += 1
     hours = world.tick / town.tick_hz / 3600
-    occ = []
+    occ: list[dict[str, Any]] = []
     for rec in world.records:
         for pid, seat in rec.participants.items():
             if pid in bumps and rec.seats[seat]["role"] == "npc":
@@ -248,7 +250,7 @@ def run_town_arena(config: TownArenaConfig, *, progress: bool = True) -> list[di
     prepare_town_plans(town, config.kinds, config.options, quiet=not progress)
     total = len(config.kinds) * config.runs
     line = ProgressLine(f"town arena {town.name}", enabled=progress, width=80)
-    out = []
+    out: list[dict[str, Any]] = []
     for k in config.kinds:
         for i in range(config.runs):
             line(f"[{'#' * (30 * len(out) // total):<30}] {len(out)}/{total} runs ({k}, run {i})", force=True)

@@ -112,7 +112,7 @@ class NpcSpec:
     role: str = "npc"
 
 
-def _ticks(p: FieldReader, path: tuple, raw: Any, tick_hz: float) -> int:
+def _ticks(p: FieldReader, path: tuple[str | int, ...], raw: Any, tick_hz: float) -> int:
     try:
         seconds = parse_duration(raw, TimeBase(tick_hz=tick_hz), allow_zero=True)
     except DurationError:
@@ -123,6 +123,7 @@ def _ticks(p: FieldReader, path: tuple, raw: Any, tick_hz: float) -> int:
 def _intention_values(zone: ZoneSpec, role: str) -> dict[str, tuple[str, ...]]:
     """Seat -> its intention's values, for the seats of ``zone``'s triggers that admit ``role``."""
     world = zone.scenario.world
+    assert world is not None  # a zone's scenario has a world (scenarios.town checks it)
     out: dict[str, tuple[str, ...]] = {}
     for t in zone.triggers:
         if t.who not in ("any", role):
@@ -136,7 +137,7 @@ def _intention_values(zone: ZoneSpec, role: str) -> dict[str, tuple[str, ...]]:
 
 def parse_steps(
     p: FieldReader,
-    path: tuple,
+    path: tuple[str | int, ...],
     raw: Any,
     *,
     zones: Mapping[str, ZoneSpec],

@@ -62,7 +62,7 @@ class TownAgent:
         """Whether a client of the host holds it (its moves come in ``step(actions)``)."""
         return self.kind in CLIENT_KINDS
 
-    def state(self) -> tuple:
+    def state(self) -> tuple[object, ...]:
         """What decides what it does next (for the town's trajectory hash)."""
         return (self.id, self.kind, self.routine.state(), self.walker.state(), self.occurrences, self.goals)
 

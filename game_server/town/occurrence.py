@@ -245,10 +245,10 @@ class Occurrence:
             if seat not in self.controllers:
                 actions[seat] = self.pending.get(seat, Action.STAY)
         self.pending.clear()
-        beliefs = {}
+        beliefs: dict[str, dict[str, Any]] = {}
         for seat in self.drivers:
-            ctl = self.controllers.get(seat)
-            b = ctl.belief() if ctl is not None else None
+            driver = self.controllers.get(seat)
+            b = driver.belief() if driver is not None else None
             if b is not None:
                 beliefs[seat] = dict(b)
         events = w.step(actions)
