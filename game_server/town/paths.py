@@ -12,8 +12,9 @@ objects. People are never pushed:
   *blocked*), and after :attr:`Walker.patience` blocked ticks in a row it plans a
   detour around the people in its way (their cells as obstacles, for
   :attr:`Walker.detour_ticks` ticks); when there is no detour (two facing each other
-  in a doorway) it gives way: a step into a free cell that does not lead on, so the
-  other can pass; when it cannot even do that it keeps waiting;
+  in a doorway) it gives way: a step into a free cell that does not lead on, where
+  it stands for :attr:`Walker.patience` ticks so the other can pass; when it cannot
+  even do that it keeps waiting;
 * when no path is open at all (the zone it goes to is busy, a door is closed) it
   waits too, counted apart (*waiting*, not blocked).
 
@@ -57,8 +58,9 @@ class Walker:
         self._stuck = 0
         self._avoid: frozenset[int] = frozenset()
         self._avoid_until = -1
+        self._hold_until = -1
 
-    def state(self) -> tuple[int, int, int, int, int, tuple[int, ...], int]:
+    def state(self) -> tuple[int, int, int, int, int, tuple[int, ...], int, int]:
         """What decides its next moves (for the town's trajectory hash)."""
         return (
             self.blocked_ticks,
@@ -68,6 +70,7 @@ class Walker:
             self._stuck,
             tuple(sorted(self._avoid)),
             self._avoid_until,
+            self._hold_until,
         )
 
     def move(
@@ -96,6 +99,9 @@ class Walker:
         """
         if here in goals or not goals:
             self._stuck = 0
+            return Action.STAY
+        if tick < self._hold_until:  # it gave way: let the other pass first
+            self.blocked_ticks += 1
             return Action.STAY
         goals = goals - walls  # a busy zone's trigger cells are not open now
         avoid = walls | self._avoid if tick < self._avoid_until else walls
@@ -126,6 +132,7 @@ class Walker:
             side = _aside(gm, here, dist, held, claimed)
             if side is not None:  # no way round: give way, off the path (two facing in a doorway)
                 self.sidesteps += 1
+                self._hold_until = tick + 1 + self.patience
                 return side
         return Action.STAY
 

@@ -648,9 +648,27 @@ class TownWorld:
             return frozenset({gm.index(*step.cell)})
         assert step.zone is not None
         zs = self.zones[step.zone]
+        z = zs.spec
         if p.id in zs.spent:  # it took part here just now: out of the trigger regions first
-            return self._ring(zs.spec)
-        return frozenset(gm.index(*c) for c in self._trigger_cells(zs.spec, p.role))
+            return self._ring(z)
+        triggers = self._trigger_cells(z, p.role)
+        if zs.occurrence is None and p.cell not in triggers:
+            # an occurrence casts everyone on the zone's cells or nobody: when the seats are
+            # taken by those ahead of it (on a trigger cell, a client, an agent of a smaller
+            # id), it waits outside rather than crowd the zone so that it never starts
+            assert z.scenario.world is not None
+            every = frozenset(c for t in z.triggers for c in t.cells)
+            ahead = sum(
+                1
+                for q in self.people.values()
+                if q is not p
+                and q.level == z.level
+                and q.cell in z.area
+                and (q.cell in every or q.id not in self.agents or q.id < p.id)
+            )
+            if ahead + 1 > len(z.scenario.world.seats):
+                return self._ring(z)
+        return frozenset(gm.index(*c) for c in triggers)
 
     @staticmethod
     def _trigger_cells(z: ZoneSpec, role: str) -> frozenset[Cell]:

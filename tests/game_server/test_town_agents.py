@@ -248,3 +248,19 @@ def test_warm_up_builds_each_kind_once_per_scenario_before_the_first_tick() -> N
     hashes = {z.scenario.content_hash for z in TOWN.zones.values()}
     assert n == len(hashes) == len(built) and {h for _n, h in built} == hashes
     assert town.tick == 0
+
+
+def test_agents_wait_outside_a_zone_whose_seats_are_taken_instead_of_crowding_it_shut() -> None:
+    # the bridge casts everyone on its cells or nobody, and has two seats: four walkers for it
+    # must take turns (without waiting outside, four on its west bank would never start it)
+    town = TownWorld(TOWN, 9, npcs=False)
+    for i in range(4):
+        town.add_agent(f"w{i}", kind="reactive", routine=["bridge_north", _walk("ground", 62, 8)], spawn="square")
+    crossed: set[str] = set()
+    for _ in range(1600):
+        for e in town.step({}):
+            if e.type == "errand_done" and e.zone == "bridge_north":
+                crossed.add(e.person)
+        if len(crossed) == 4:
+            break
+    assert crossed == {"w0", "w1", "w2", "w3"}
