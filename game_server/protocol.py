@@ -41,14 +41,18 @@ __all__ = [
     "Bye",
     "Chat",
     "ClientMessage",
+    "Description",
     "Emote",
     "EpisodeEnd",
     "Error",
     "Hello",
+    "Look",
     "ProtocolError",
     "Say",
     "ServerMessage",
     "State",
+    "TownState",
+    "TownWelcome",
     "Welcome",
     "encode",
     "encode_state",
@@ -69,8 +73,8 @@ MAX_FRAME_BYTES: Final = 4096
 ACTIONS: Final = ("stay", "north", "south", "east", "west", "interact")
 #: The roles a client may ask for in ``hello``.
 ROLES: Final = ("player", "npc", "observer")
-CLIENT_TYPES: Final = ("hello", "act", "say", "emote", "answer", "bye")
-SERVER_TYPES: Final = ("welcome", "state", "chat", "episode_end", "error")
+CLIENT_TYPES: Final = ("hello", "act", "say", "emote", "answer", "bye", "look")
+SERVER_TYPES: Final = ("welcome", "state", "chat", "episode_end", "error", "town_welcome", "town_state", "description")
 
 Role: TypeAlias = Literal["player", "npc", "observer"]
 JsonDict: TypeAlias = dict[str, Any]
@@ -143,7 +147,12 @@ class Bye:
     """Leave for good."""
 
 
-ClientMessage: TypeAlias = Hello | Act | Say | Emote | Answer | Bye
+@dataclass(frozen=True, slots=True)
+class Look:
+    """Town only: ask what is around (answered by a :class:`Description`)."""
+
+
+ClientMessage: TypeAlias = Hello | Act | Say | Emote | Answer | Bye | Look
 
 # ---------------------------------------------------------------- server -> client
 
@@ -211,7 +220,55 @@ class Error:
     field: str | None = None
 
 
-ServerMessage: TypeAlias = Welcome | State | Chat | EpisodeEnd | Error
+@dataclass(frozen=True, slots=True)
+class TownWelcome:
+    """Town only: a hello was accepted; the static map of every level and the town's radii."""
+
+    player_id: str
+    token: str
+    town: str
+    tick_hz: float
+    levels: dict[str, tuple[str, ...]]
+    view: tuple[int, int]
+    near_radius: int
+    chat_radius: int
+    zones: tuple[JsonDict, ...] = ()
+    doc: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class TownState:
+    """Town only: what one person sees after a tick (``game_server.town.view``)."""
+
+    tick: int
+    time: float
+    you: str
+    level: str
+    pos: tuple[int, int]
+    view: tuple[int, int, int, int]
+    entities: tuple[JsonDict, ...]
+    objects: tuple[JsonDict, ...]
+    nearby: tuple[JsonDict, ...]
+    zone: JsonDict | None
+    quest: JsonDict | None
+    events: tuple[JsonDict, ...] = ()
+    messages: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Description:
+    """Town only: the answer to a ``look``."""
+
+    tick: int
+    place: str
+    text: str
+    exits: tuple[str, ...]
+    here: tuple[str, ...]
+    objects: tuple[str, ...]
+    zones: tuple[str, ...]
+
+
+ServerMessage: TypeAlias = Welcome | State | Chat | EpisodeEnd | Error | TownWelcome | TownState | Description
 
 _SERVER_CLASSES: Final[dict[str, type]] = {
     "welcome": Welcome,
@@ -219,6 +276,9 @@ _SERVER_CLASSES: Final[dict[str, type]] = {
     "chat": Chat,
     "episode_end": EpisodeEnd,
     "error": Error,
+    "town_welcome": TownWelcome,
+    "town_state": TownState,
+    "description": Description,
 }
 _TYPE_OF: Final[dict[type, str]] = {v: k for k, v in _SERVER_CLASSES.items()} | {
     Hello: "hello",
@@ -227,6 +287,7 @@ _TYPE_OF: Final[dict[type, str]] = {v: k for k, v in _SERVER_CLASSES.items()} | 
     Emote: "emote",
     Answer: "answer",
     Bye: "bye",
+    Look: "look",
 }
 
 # ---------------------------------------------------------------- schemas
@@ -389,6 +450,8 @@ def parse_client(text: str | bytes) -> ClientMessage:
         return Emote(obj["text"])
     if kind == "answer":
         return Answer(obj["item"], obj["value"])
+    if kind == "look":
+        return Look()
     return Bye()
 
 
@@ -437,6 +500,45 @@ def parse_server(text: str | bytes) -> ServerMessage:
         return Chat(obj["from"], obj["name"], obj["kind"], obj["text"], obj["tick"])
     if kind == "episode_end":
         return EpisodeEnd(obj["outcome"], obj["metrics"], tuple(obj["questionnaire"]))
+    if kind == "town_welcome":
+        return TownWelcome(
+            obj["player_id"],
+            obj["token"],
+            obj["town"],
+            obj["tick_hz"],
+            {k: tuple(v) for k, v in obj["levels"].items()},
+            (obj["view"][0], obj["view"][1]),
+            obj["near_radius"],
+            obj["chat_radius"],
+            tuple(obj.get("zones", ())),
+            obj.get("doc", ""),
+        )
+    if kind == "town_state":
+        return TownState(
+            obj["tick"],
+            obj.get("time", 0.0),
+            obj["you"],
+            obj["level"],
+            (obj["pos"][0], obj["pos"][1]),
+            tuple(obj["view"]),  # type: ignore[arg-type]
+            tuple(obj["entities"]),
+            tuple(obj["objects"]),
+            tuple(obj["nearby"]),
+            obj["zone"],
+            obj["quest"],
+            tuple(obj["events"]),
+            tuple(obj["messages"]),
+        )
+    if kind == "description":
+        return Description(
+            obj["tick"],
+            obj["place"],
+            obj["text"],
+            tuple(obj["exits"]),
+            tuple(obj["here"]),
+            tuple(obj["objects"]),
+            tuple(obj["zones"]),
+        )
     return Error(obj["code"], obj["message"], obj.get("field"))
 
 

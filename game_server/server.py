@@ -394,6 +394,9 @@ class GameServer:
         seed: seed of the first instance.
     """
 
+    #: (state, message type) -> next state for this server's connections.
+    transitions: dict[tuple[ConnState, str], ConnState] = TRANSITIONS
+
     def __init__(
         self,
         instance_config: InstanceConfig,
@@ -402,22 +405,30 @@ class GameServer:
         config: ServerConfig | None = None,
         seed: int = 0,
     ) -> None:
-        self.config = config or ServerConfig()
+        self._init_network(config)
         self.lobby = Lobby(instance_config, make_world, controllers, seed)
+        self.lobby.max_instances_per_address = self.config.max_instances_per_address
+
+    def _init_network(self, config: ServerConfig | None) -> None:
+        """The listener's and the connections' part of the server (shared by ``game_server.town.server``)."""
+        self.config = config or ServerConfig()
         self.server: Server | None = None
         self.clients: set[Client] = set()
         self.port: int = self.config.port
         self._stopping = False
         self._dropped_by_gone = 0  # states skipped for clients that have since disconnected
         self._connections_total = 0
-        self.lobby.max_instances_per_address = self.config.max_instances_per_address
         self._hello_buckets: dict[str, TokenBucket] = {}
         self._hellos_refused = 0
+
+    def degraded(self) -> str | None:
+        """Why the server cannot do all it should (session logs cannot be written), or ``None``."""
+        return self.lobby.degraded
 
     def _http(self, connection: ServerConnection, request: Request) -> Response | None:
         """Answer the plain HTTP paths (/healthz, /metrics); anything else goes on to the websocket handshake."""
         if request.path == "/healthz":
-            degraded = self.lobby.degraded
+            degraded = self.degraded()
             return connection.respond(HTTPStatus.OK, f"degraded: {degraded}\n" if degraded else "ok\n")
         if request.path == "/metrics":
             body = self.metrics_text().encode()
@@ -500,11 +511,7 @@ class GameServer:
             return
         self._stopping = True
         await asyncio.sleep(0)  # a tick in progress is synchronous: it has finished by now
-        self.lobby.close_all("shutdown")
-        tasks = [t for i in self.lobby.instances.values() if (t := i._task) is not None and not t.done()]
-        for t in tasks:
-            t.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+        await self._stop_hosting()
         for client in list(self.clients):
             client.close_soon(1001, "server shutting down")
             client.end_linger()
@@ -585,9 +592,22 @@ class GameServer:
                     "secret",
                 )
 
+    async def _stop_hosting(self) -> None:
+        """Close every instance (writing every footer) and wait for their tick tasks."""
+        self.lobby.close_all("shutdown")
+        tasks = [t for i in self.lobby.instances.values() if (t := i._task) is not None and not t.done()]
+        for t in tasks:
+            t.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+
     def _gone(self, client: Client, *, for_good: bool) -> None:
         if client.instance is not None:
             client.instance.leave(client, for_good=for_good, now=time.monotonic())
+
+    def _sync_state(self, client: Client) -> None:
+        """A joined client whose episode has ended is in state ``ENDED`` from now on."""
+        if client.state == ConnState.JOINED and client.instance is not None and client.instance.phase >= Phase.ENDED:
+            client.state = ConnState.ENDED
 
     def _dispatch(self, client: Client, frame: str | bytes) -> None:
         try:
@@ -596,9 +616,8 @@ class GameServer:
             client.error(exc.code, exc.message, exc.field)
             return
         kind = protocol.to_dict(msg)["type"]
-        if client.state == ConnState.JOINED and client.instance is not None and client.instance.phase >= Phase.ENDED:
-            client.state = ConnState.ENDED
-        nxt = TRANSITIONS.get((client.state, kind))
+        self._sync_state(client)
+        nxt = self.transitions.get((client.state, kind))
         if nxt is None:
             client.error(REFUSALS[client.state], f"{kind} is not allowed in state {client.state.name.lower()}")
             return

@@ -20,6 +20,7 @@ if TYPE_CHECKING:
     from scenarios.loader import Scenario
 
 from comity.commands._scenario_args import add_people_model_argument
+from comity.commands._town_serve import add_town_arguments
 
 __all__ = ["HELP", "add_arguments", "build_server", "parse_seats", "run", "seat_controllers", "server_limits"]
 
@@ -34,6 +35,15 @@ DESCRIPTION = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``comity serve``'s options to ``parser``."""
     parser.add_argument("--scenario", default="elevator", help="scenario name or YAML path (default elevator)")
+    parser.add_argument(
+        "--town",
+        nargs="?",
+        const="harbour",
+        default=None,
+        metavar="TOWN.yaml",
+        help="host one persistent town instead of per-encounter instances (default town: the shipped harbour); "
+        "people join and leave at any time (docs/protocol.md, 'The town')",
+    )
     parser.add_argument("--host", default="127.0.0.1", help="interface to listen on (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8765, help="TCP port; 0 picks a free one (default 8765)")
     parser.add_argument("--log-dir", default="sessions", help="where session logs go (default sessions)")
@@ -111,6 +121,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="run a study (conditions, counterbalancing, questionnaires; see docs/STUDY.md); "
         "its scenario, NPCs and overrides replace --scenario, --npc and --set",
     )
+    add_town_arguments(parser)
 
 
 def _error(msg: str) -> int:
@@ -373,6 +384,44 @@ def _run_study(args: argparse.Namespace) -> int:
     return _serve(server, ready, quiet=args.quiet)
 
 
+def _run_town(args: argparse.Namespace) -> int:
+    """``comity serve --town [TOWN.yaml]``: one persistent town."""
+    from comity.commands._town_serve import build_town_server, parse_view
+    from planner.core.errors import PlannerError
+    from scenarios.errors import ScenarioError
+
+    try:
+        server = build_town_server(
+            args.town,
+            host=args.host,
+            port=args.port,
+            log_dir=None if args.no_logs else args.log_dir,
+            tick_hz=args.tick_hz,
+            seed=args.seed,
+            extras=args.players,
+            view=parse_view(args.view),
+            near_radius=args.near_radius,
+            chat_radius=args.chat_radius,
+            grace=args.grace,
+            max_people_per_address=args.max_people_per_address,
+            fsync_every=args.fsync_every,
+            limits=server_limits(args),
+        )
+    except (ScenarioError, PlannerError, ValueError) as exc:
+        return _error(str(exc))
+
+    def ready(srv: Any) -> None:
+        where = f", logging to {srv.host.run_dir}/" if srv.host.run_dir else ""
+        print(
+            f"comity serve: town {srv.host.town.town.name} on ws://{args.host}:{srv.port} "
+            f"({srv.host.tick_hz:g} ticks a second{where})",
+            file=sys.stderr,
+        )
+        print(_npc_line(srv), file=sys.stderr)
+
+    return _serve(server, ready, quiet=args.quiet)
+
+
 def _serve(server: Any, ready: Callable[[Any], None], *, quiet: bool = False) -> int:
     """Run the server until SIGINT/SIGTERM; 2 if it cannot listen (only that is reported as such).
 
@@ -382,8 +431,12 @@ def _serve(server: Any, ready: Callable[[Any], None], *, quiet: bool = False) ->
 
     if not quiet:
         from comity.commands._serve_console import ServeConsole
+        from comity.commands._town_serve import town_console
 
-        server.lobby.watch = ServeConsole()
+        if hasattr(server, "host"):  # a town server
+            server.host.watch = town_console()
+        else:
+            server.lobby.watch = ServeConsole()
 
     try:
         asyncio.run(run_server(server, ready=ready))
@@ -410,6 +463,8 @@ def run(args: argparse.Namespace, *, broadcaster: Any = None) -> int:
         return _error(str(exc))
     if args.study:
         return _run_study(args)
+    if args.town:
+        return _run_town(args)
     try:
         server = build_server(
             args.scenario,

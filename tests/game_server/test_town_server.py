@@ -1,0 +1,223 @@
+"""The town server (``comity serve --town``): the real server on loopback, real websocket clients.
+
+People join and leave at any time, see each other, hear local chat only within the
+radius, look around, leave mid-occurrence (their seat goes on, the occurrence's
+session log is written into the run folder and replays), and bad or abusive input
+gets a clear error without hurting anyone else's ticks.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+
+from serverkit import NPC_SECRET, TIMEOUT, run
+from townkit import join, recv_until, running_town, send, state_of, url, walk_to
+from websockets.asyncio.client import connect
+from websockets.exceptions import ConnectionClosed
+
+from game_server.replay import verify_log
+from game_server.session_log import read_log
+from game_server.town.town_log import read_town_log
+
+BAKERY_DOOR = (21, 11)
+
+
+def test_two_clients_see_each_other_and_the_per_encounter_server_still_refuses_look(tmp_path):
+    async def main():
+        async with running_town(tmp_path) as server:
+            a, wa = await join(server, "ann")
+            b, wb = await join(server, "bob")
+            assert wa["type"] == "town_welcome" and wa["town"] == "harbour"
+            assert set(wa["levels"]) == {"ground", "upper"} and len(wa["levels"]["ground"][0]) == 84
+            st = await state_of(a, lambda m: any(e["id"] == wb["player_id"] for e in m["entities"]))
+            assert st["you"] == wa["player_id"] and st["level"] == "ground"
+            x0, y0, w, h = st["view"]
+            assert (w, h) == (61, 21) and x0 <= st["pos"][0] < x0 + w and y0 <= st["pos"][1] < y0 + h
+            bob = next(n for n in st["nearby"] if n["id"] == wb["player_id"])
+            assert bob["name"] == "bob" and bob["dist"] == 1 and bob["where"] == "1 east"
+            assert st["zone"] is None and st["quest"] is None
+            st_b = await state_of(b, lambda m: any(n["name"] == "ann" for n in m["nearby"]))
+            assert st_b["you"] == wb["player_id"]
+            await a.close()
+            await b.close()
+
+    run(main())
+
+
+def test_chat_is_heard_within_the_radius_only_and_is_sanitised(tmp_path):
+    async def main():
+        async with running_town(tmp_path, chat_radius=1) as server:
+            a, _ = await join(server, "ann")  # square (14, 20)
+            b, _ = await join(server, "bob")  # (15, 20): 1 cell
+            c, _ = await join(server, "cat")  # (16, 20): 2 cells from ann
+            await state_of(c)
+            await send(a, type="say", text="  good   morning  ")
+            heard_b = await recv_until(b, lambda m: m["type"] == "chat")
+            heard_a = await recv_until(a, lambda m: m["type"] == "chat")
+            assert heard_b["text"] == heard_a["text"] == "good morning" and heard_b["name"] == "ann"
+            await send(c, type="say", text="anyone?")
+            heard_b2 = await recv_until(b, lambda m: m["type"] == "chat")
+            assert heard_b2["text"] == "anyone?"  # cat is 1 from bob
+            first_a = await recv_until(
+                a, lambda m: m["type"] in ("chat", "town_state") and m.get("tick", 0) > heard_b2["tick"] + 2
+            )
+            assert first_a["type"] == "town_state"  # ann (2 away from cat) heard nothing of it
+            for ws in (a, b, c):
+                await ws.close()
+        log = read_town_log(next((tmp_path / "logs").glob("town-harbour-*/town.jsonl")))
+        lines = [(r["name"], r["text"], sorted(r["heard_by"])) for r in log.chat]
+        assert lines == [("ann", "good morning", ["p1", "p2"]), ("cat", "anyone?", ["p2", "p3"])]
+
+    run(main())
+
+
+def test_look_describes_place_exits_people_and_objects(tmp_path):
+    async def main():
+        async with running_town(tmp_path) as server:
+            a, _ = await join(server, "ann")
+            b, _ = await join(server, "bob")
+            await state_of(a)
+            await send(a, type="look")
+            d = await recv_until(a, lambda m: m["type"] == "description")
+            assert d["place"] == "harbour, ground: square"
+            assert d["exits"] == ["north", "south", "east", "west"]
+            assert d["here"] == ["bob (a person), 1 east"]
+            assert any("shop (counter) of grocer is open" in o for o in d["objects"])
+            assert d["text"].splitlines()[0] == d["place"] and "Exits: north, south, east, west" in d["text"]
+            await a.close()
+            await b.close()
+
+    run(main())
+
+
+def test_leaving_mid_occurrence_hands_the_seat_on_and_the_occurrence_log_replays(tmp_path):
+    async def main():
+        async with running_town(tmp_path, tick_hz=100.0) as server:
+            a, wa = await join(server, "ann")
+            pid = wa["player_id"]
+            st = await walk_to(server, a, pid, BAKERY_DOOR, lambda m: m["zone"] is not None and m["zone"]["seat"])
+            assert st["zone"]["id"] == "bakery" and st["zone"]["status"] == "active"
+            assert st["zone"]["seat"].startswith("player_") and st["zone"]["goal"]
+            assert any("an encounter of bakery (queue) starts" in m for m in st["messages"])
+            await send(a, type="bye")
+            with contextlib.suppress(ConnectionClosed, TimeoutError):
+                while True:
+                    await asyncio.wait_for(a.recv(), TIMEOUT)
+
+            async def ended():
+                while server.host.town.occurrences():
+                    await asyncio.sleep(0.05)
+
+            await asyncio.wait_for(ended(), 6 * TIMEOUT)
+            await asyncio.sleep(0.05)
+        run_dir = next((tmp_path / "logs").glob("town-harbour-*"))
+        town = read_town_log(run_dir / "town.jsonl")
+        assert town.raw.chain.ok and town.raw.footer is not None
+        kinds = [e["event"]["type"] for e in town.events]
+        assert kinds[:2] == ["joined", "occurrence_started"] and "left" in kinds and "occurrence_ended" in kinds
+        left = next(e["event"] for e in town.events if e["event"]["type"] == "left")
+        assert left["person"] == pid and left["zone"] == "bakery"
+        assert len(town.occurrence_logs) == 1 and town.occurrence_logs[0].parent == run_dir
+        occ = read_log(town.occurrence_logs[0])
+        assert occ.header["conditions"]["zone"] == "bakery"
+        assert [s["participant"] for s in occ.header["seats"].values() if s["participant"]] == [pid]
+        assert any(r["kind"] == "seat" and r["event"] == "bye" for r in occ.records)
+        assert verify_log(town.occurrence_logs[0]).ok
+
+    run(main())
+
+
+def test_bad_messages_get_clear_errors_and_the_connection_stays(tmp_path):
+    async def main():
+        async with running_town(tmp_path, max_people_per_address=3, limits={"hello_rate": 0}) as server:
+            ws = await connect(url(server))
+            await send(ws, type="look")
+            err = await recv_until(ws, lambda m: m["type"] == "error")
+            assert err["code"] == "not_joined" and "look" in err["message"]
+            await send(ws, type="hello", name="eve", role="observer")
+            err = await recv_until(ws, lambda m: m["type"] == "error")
+            assert err["code"] == "no_observers" and err["field"] == "role"
+            await send(ws, type="hello", name="eve", role="npc")
+            err = await recv_until(ws, lambda m: m["type"] == "error")
+            assert err["code"] == "npc_not_allowed" and err["field"] == "secret"
+            await send(ws, type="hello", name="eve", token="A" * 22)
+            err = await recv_until(ws, lambda m: m["type"] == "error")
+            assert err["code"] == "bad_token" and err["field"] == "token"
+            await send(ws, type="hello", name="eve")
+            await recv_until(ws, lambda m: m["type"] == "town_welcome")
+            cases = [
+                ({"type": "act", "action": "fly"}, "invalid", "action"),
+                ({"type": "say", "text": "x" * 201}, "invalid", "text"),
+                ({"type": "say", "text": "   "}, "invalid", "text"),
+                ({"type": "answer", "item": "polite", "value": 3}, "not_allowed_now", None),
+                ({"type": "hello", "name": "again"}, "not_allowed_now", None),
+            ]
+            for msg, code, field in cases:
+                await ws.send(json.dumps(msg))
+                err = await recv_until(ws, lambda m: m["type"] == "error")
+                assert (err["code"], err.get("field")) == (code, field), (msg, err)
+            await ws.send("{not json")
+            assert (await recv_until(ws, lambda m: m["type"] == "error"))["code"] == "bad_json"
+            await send(ws, type="say", text="a\u202eb")
+            assert (await recv_until(ws, lambda m: m["type"] == "error"))["field"] == "text"
+            for i in range(6):  # the chat bucket holds 5
+                await send(ws, type="say", text=f"spam {i}")
+            err = await recv_until(ws, lambda m: m["type"] == "error")
+            assert err["code"] == "chat_rate_limited" and "1 lines a second" in err["message"]
+            others = [await join(server, f"x{i}") for i in range(3)]
+            assert [w["type"] for _ws, w in others] == ["town_welcome", "town_welcome", "error"]
+            assert others[2][1]["code"] == "too_many_people"
+            await state_of(ws)  # still connected and ticking
+            for c, _w in [*others, (ws, None)]:  # bye: out at once (a mere close is held for the grace)
+                await send(c, type="bye")
+                await c.wait_closed()
+            npc, w = await join(server, "robo", role="npc", secret=NPC_SECRET)
+            assert w["type"] == "town_welcome"
+            assert server.host.town.people[w["player_id"]].role == "npc"
+            await npc.close()
+
+    run(main())
+
+
+def test_a_flooding_client_is_closed_and_the_others_ticks_go_on(tmp_path):
+    async def main():
+        async with running_town(tmp_path, limits={"hello_rate": 0}) as server:
+            good, _ = await join(server, "good")
+            bad, _ = await join(server, "bad")
+            first = (await state_of(good))["tick"]
+            for _ in range(200):
+                with contextlib.suppress(ConnectionClosed):
+                    await bad.send(json.dumps({"type": "look"}))
+            with contextlib.suppress(ConnectionClosed, TimeoutError):
+                while True:
+                    await asyncio.wait_for(bad.recv(), TIMEOUT)
+            assert bad.close_code == 1008
+            later = await state_of(good, lambda m: m["tick"] >= first + 10)
+            assert later["tick"] >= first + 10
+            held = {p.name: p.member is not None for p in server.host.people.values()}
+            assert held == {"good": True, "bad": False}  # the flooder is dropped (held for its grace), good is not
+
+    run(main())
+
+
+def test_a_dropped_client_comes_back_with_its_token_within_the_grace(tmp_path):
+    async def main():
+        async with running_town(tmp_path, grace=5.0) as server:
+            a, wa = await join(server, "ann")
+            await state_of(a)
+            await a.close()  # no bye: held for the grace
+            await asyncio.sleep(0.1)
+            assert wa["player_id"] in server.host.town.people
+            again, w2 = await join(server, "ann", token=wa["token"])
+            assert w2["type"] == "town_welcome" and w2["player_id"] == wa["player_id"]
+            await state_of(again)
+            await send(again, type="bye")
+            with contextlib.suppress(ConnectionClosed, TimeoutError):
+                while True:
+                    await asyncio.wait_for(again.recv(), TIMEOUT)
+            await asyncio.sleep(0.1)
+            assert wa["player_id"] not in server.host.town.people
+
+    run(main())
