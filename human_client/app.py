@@ -17,7 +17,7 @@ import contextlib
 import curses
 import os
 import sys
-from typing import Any
+from typing import Any, Final
 
 from game_server import protocol
 from human_client.account import end_reason_text, episode_account
@@ -26,8 +26,35 @@ from human_client.keys import command_for_key
 from human_client.legend import help_lines
 from human_client.questionnaire import Questionnaire, render_item
 from human_client.render import ClientModel, outcome_line, render_screen, study_lines
+from human_client.town_render import TownModel, render_town_screen
 
-__all__ = ["CursesApp", "run_curses"]
+__all__ = ["TOWN_HELP", "CursesApp", "run_curses", "typed_message"]
+
+#: The help screen in a town.
+TOWN_HELP: Final = [
+    "In the town",
+    "  arrows, WASD or hjkl  move one cell",
+    "  .                     wait a tick",
+    "  e                     interact (a door, a counter)",
+    "  x                     look: where you are, the exits, who and what is around",
+    "  t                     talk: people within the chat radius hear you",
+    "                        (type /me TEXT to emote, /look to look)",
+    "  q                     leave the town",
+    "On the map: @ you, P people, N NPCs, x someone in an encounter who is not from the town,",
+    "# walls, . floor, ~ water, = bridge, _ lift, C counter, + a closed door, ' an open one.",
+    "Walking into a zone's door or end (the bakery, a bridge, the lift) starts its encounter:",
+    "the panel then shows your seat and its goal.",
+]
+
+
+def typed_message(text: str) -> protocol.ClientMessage:
+    """What a typed talk line sends: ``/me TEXT`` an emote, ``/look`` a look, anything else a say."""
+    line = text.strip()
+    if line == "/look":
+        return protocol.Look()
+    if line.startswith("/me ") and line[4:].strip():
+        return protocol.Emote(line[4:].strip()[:64])
+    return protocol.Say(line[:280])
 
 
 class CursesApp:
@@ -45,6 +72,8 @@ class CursesApp:
         self.conn = conn
         self.offer_again = offer_again
         self.model = ClientModel(name=conn.name)
+        #: set once a ``town_welcome`` comes: the server hosts a town (``comity serve --town``)
+        self.town: TownModel | None = None
         self.mode = "play"
         self.typed = ""
         self.quiz: Questionnaire | None = None
@@ -104,7 +133,7 @@ class CursesApp:
         if self.mode == "talk":
             if key in ("\n", "\r", curses.KEY_ENTER):
                 if self.typed.strip():
-                    self._send(protocol.Say(self.typed.strip()[:280]))
+                    self._send(typed_message(self.typed))
                 self.typed, self.mode = "", "play"
             elif key in ("\x1b",):
                 self.typed, self.mode = "", "play"
@@ -117,6 +146,9 @@ class CursesApp:
             self._quiz_key(key)
             return
         cmd = command_for_key(key)
+        if self.town is not None and key in ("x", "X"):
+            self._send(protocol.Look())
+            return
         if cmd == "quit":
             self._quit()
         elif cmd == "help":
@@ -158,7 +190,11 @@ class CursesApp:
     def draw(self) -> None:
         """Redraw the screen from the model."""
         height, width = self.screen.getmaxyx()
-        if self.mode == "study":
+        if self.town is not None and self.mode in ("play", "talk"):
+            lines = render_town_screen(self.town, width, height, prompt=self.typed if self.mode == "talk" else None)
+        elif self.town is not None and self.mode == "help":
+            lines = TOWN_HELP + ["", "(any key closes this help)"]
+        elif self.mode == "study":
             lines = study_lines(self.model.study, width)
         elif self.mode == "help":
             lines = help_lines(self.model) + ["", "(any key closes this help)"]
@@ -214,12 +250,18 @@ class CursesApp:
                     self.model.status = msg.kind + (
                         f" ({msg.detail})" if msg.detail and msg.kind != "connected" else ""
                     )
+                    if self.town is not None:
+                        self.town.status = self.model.status
                     if msg.kind == "closed":
                         self.exit_code = 0 if (self.conn.ended or self.conn._quit) else 1
                         self._closed = True
                         ending = self.mode in ("over", "final", "account") or (self.quiz is not None and self.quiz.done)
                         if self.conn._quit or not ending:
                             break  # else the last screens stay until q (or n)
+                elif msg is not None and (self.town is not None or isinstance(msg, protocol.TownWelcome)):
+                    if self.town is None:
+                        self.town = TownModel(name=self.conn.name)
+                    self.town.apply(msg)
                 elif msg is not None:
                     self.model.apply(msg)
                     if isinstance(msg, protocol.Welcome) and msg.study and not self._study_shown:

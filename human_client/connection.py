@@ -200,7 +200,7 @@ class Connection:
                         except protocol.ProtocolError as exc:
                             await self.incoming.put(protocol.Error("bad_server_message", exc.message, exc.field))
                             continue
-                        if isinstance(msg, protocol.Welcome):
+                        if isinstance(msg, (protocol.Welcome, protocol.TownWelcome)):
                             self.token = msg.token
                         elif isinstance(msg, protocol.EpisodeEnd):
                             self.ended = True

@@ -20,7 +20,7 @@ import asyncio
 import contextlib
 import sys
 import threading
-from typing import Final, TextIO
+from typing import Any, Final, TextIO
 
 from game_server import protocol
 from human_client.account import episode_account
@@ -28,6 +28,7 @@ from human_client.connection import Connection, Status
 from human_client.legend import help_lines
 from human_client.questionnaire import Questionnaire, render_item
 from human_client.render import ClientModel, describe_state, quest_text, study_lines
+from human_client.town_render import TownModel, describe_town_state
 
 __all__ = ["PLAIN_AGAIN_LINE", "PLAIN_START_LINE", "parse_command", "run_plain"]
 
@@ -73,6 +74,26 @@ def parse_command(line: str) -> protocol.ClientMessage | str | None:
         return "quit" if word == "q" else word
     action = _WORDS.get(word)
     return protocol.Act(action) if action else None
+
+
+def _plain_town(msg: protocol.ServerMessage, town: TownModel, say: Any, last_shown: str) -> str:
+    """Print one town message as ``--plain`` lines; returns the last state line shown (without its tick)."""
+    before = len(town.log)
+    town.apply(msg)
+    if isinstance(msg, protocol.TownWelcome):
+        w, h = msg.view
+        say(f"joined town {msg.town} as {msg.player_id} (view {w}x{h}, chat radius {msg.chat_radius})")
+        say("commands: north south east west, wait, interact, say TEXT, emote TEXT, look, quit")
+        return last_shown
+    if isinstance(msg, protocol.TownState):
+        line = describe_town_state(msg)
+        shown = line.split(" | ", 1)[-1]
+        if shown != last_shown:
+            say(line)
+            last_shown = shown
+    for m in list(town.log)[before:]:
+        say(m)
+    return last_shown
 
 
 class _LinePump:
@@ -148,6 +169,8 @@ async def run_plain(
     pump = _LinePump.of(stdin or sys.stdin)
     pump.attach(loop, lines)
     model = ClientModel(name=conn.name)
+    town: TownModel | None = None  # set once a town_welcome comes (comity serve --town)
+    look_pending = False
     runner = asyncio.create_task(conn.run())
     quiz: Questionnaire | None = None
     last_shown = ""
@@ -183,6 +206,14 @@ async def run_plain(
                         if not deciding:
                             break
                     continue
+                if town is not None or isinstance(msg, protocol.TownWelcome):
+                    town = town or TownModel(name=conn.name)
+                    last_shown = _plain_town(msg, town, say, last_shown)
+                    if look_pending:
+                        look_pending = False
+                        await conn.send(protocol.Look())
+                    continue
+                look_pending = look_pending and not isinstance(msg, protocol.Welcome)
                 before = len(model.log)
                 model.apply(msg)
                 if isinstance(msg, protocol.Welcome):
@@ -265,6 +296,10 @@ async def run_plain(
                     say(f"unknown command {line.strip()!r}; {_HELP}")
                 elif cmd == "help":
                     say("\n".join(help_lines(model, plain=True)))
+                elif cmd == "look" and town is not None:
+                    await conn.send(protocol.Look())
+                elif cmd == "look" and model.state is None and model.you is None:
+                    look_pending = True  # nothing came yet: answer it once the welcome says what this is
                 elif cmd == "look":
                     if model.state is not None:
                         say(describe_state(model.state, model.you))

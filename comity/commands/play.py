@@ -30,6 +30,14 @@ DESCRIPTION = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add ``comity play``'s options to ``parser``."""
     parser.add_argument("--scenario", default="elevator", help="scenario name or YAML path (default elevator)")
+    parser.add_argument(
+        "--town",
+        nargs="?",
+        const="harbour",
+        default=None,
+        metavar="TOWN.yaml",
+        help="walk a local town instead (default town: the shipped harbour); logged under --log-dir",
+    )
     parser.add_argument("--name", default=None, help="your display name (default: your login)")
     parser.add_argument(
         "--npc",
@@ -90,6 +98,37 @@ class LocalServer:
             self.thread.join(10)
 
 
+def _play_town(args: argparse.Namespace, seed: int) -> int:
+    """``comity play --town``: a local town server and the client in it."""
+    from comity.commands._town_serve import build_town_server
+    from comity.commands.client import _default_name, run_client
+    from planner.core.errors import PlannerError
+    from scenarios.errors import ScenarioError
+
+    try:
+        server = build_town_server(
+            args.town, port=0, log_dir=args.log_dir, tick_hz=args.tick_hz, seed=seed, limits={"hello_rate": 0}
+        )
+    except (ScenarioError, PlannerError, ValueError) as exc:
+        print(f"comity play: error: {exc}", file=sys.stderr)
+        return 2
+    local = LocalServer(server)
+    try:
+        port = local.start()
+    except OSError as exc:
+        print(f"comity play: error: cannot start the local server: {exc}", file=sys.stderr)
+        return 2
+    print(f"comity play: town {args.town} on ws://127.0.0.1:{port}, logging to {server.host.run_dir}/", file=sys.stderr)
+    try:
+        return run_client(
+            f"ws://127.0.0.1:{port}", (args.name or _default_name()).strip()[:32] or "player", plain=args.plain
+        )
+    finally:
+        local.stop()
+        if server.host.run_dir is not None:
+            print(f"comity play: town log {server.host.run_dir / 'town.jsonl'}", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``comity play``. Returns the client's exit code, or 2 on bad input."""
     import secrets
@@ -100,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
     from scenarios.errors import ScenarioError
 
     seed = args.seed if args.seed is not None else secrets.randbelow(2**31)
+    if args.town:
+        return _play_town(args, seed)
 
     def build(npc: str) -> Any:
         return build_server(

@@ -1,0 +1,86 @@
+"""The curses client in a town (``comity serve --town``), driven in a real terminal (tmux) at 80x24 and 120x40.
+
+The viewport follows the player on the large map, the panel names the place, the
+encounter and who is near (another person joined with a real websocket client),
+local chat goes both ways, and ``x`` looks around.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_tmux_client import _has, _kill, _tmux, _wait_for
+from websockets.sync.client import connect
+
+pytestmark = pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed")
+
+
+def _start_town(tmp_path: Path):
+    from comity.commands._town_serve import build_town_server
+    from comity.commands.play import LocalServer
+
+    server = build_town_server(port=0, log_dir=str(tmp_path), tick_hz=10.0, limits={"hello_rate": 0})
+    local = LocalServer(server)
+    return server, local, local.start()
+
+
+def _at(lines: list[str]) -> tuple[int, int] | None:
+    for y, line in enumerate(lines):
+        x = line.find("@")
+        if x >= 0:
+            return x, y
+    return None
+
+
+@pytest.mark.parametrize("cols,rows", [(80, 24), (120, 40)])
+def test_the_town_client_follows_the_player_shows_who_is_near_chats_and_looks(tmp_path: Path, cols, rows) -> None:
+    server, local, port = _start_town(tmp_path)
+    session = f"comity-town-{port}"
+    cmd = f"{sys.executable} -m comity client ws://127.0.0.1:{port} --name tmuxer; echo CLIENT-EXITED $?; sleep 30"
+    _tmux("new-session", "-d", "-s", session, "-x", str(cols), "-y", str(rows), cmd)
+    stack = contextlib.ExitStack()
+    try:
+        lines = _wait_for(session, lambda s: _at(s) is not None and _has("harbour - ground (14,20)")(s), "the town")
+        assert all(len(x) <= cols for x in lines) and len(lines) <= rows
+        assert _has("Zone: the streets")(lines) and _has("Near: nobody")(lines)
+        map_width = max(len(x.split(" harbour")[0].rstrip()) for x in lines[:3])
+        assert map_width >= (61 if cols >= 120 else 50)
+        start = _at(lines)
+        _tmux("send-keys", "-t", session, "Up")
+        lines = _wait_for(session, _has("harbour - ground (14,19)"), "a move north")
+        assert _at(lines) is not None  # the viewport keeps the player on screen
+        bob = stack.enter_context(connect(f"ws://127.0.0.1:{port}"))
+        bob.send(json.dumps({"type": "hello", "name": "bob"}))
+        lines = _wait_for(session, _has("P bob - 1 south"), "bob in the panel")
+        me = _at(lines)
+        assert start is not None and me is not None and lines[me[1] + 1][me[0]] == "P"  # bob drawn below us
+        bob.send(json.dumps({"type": "say", "text": "hi there"}))
+        _wait_for(session, _has("bob: hi there"), "bob's chat")
+        _tmux("send-keys", "-t", session, "t")
+        _tmux("send-keys", "-t", session, "-l", "morning bob")
+        _tmux("send-keys", "-t", session, "Enter")
+        _wait_for(session, _has("tmuxer: morning bob"), "our own chat")
+        deadline = time.monotonic() + 10
+        heard = False
+        while time.monotonic() < deadline and not heard:
+            msg = json.loads(bob.recv(timeout=10))
+            heard = msg["type"] == "chat" and msg["text"] == "morning bob"
+        assert heard, "bob did not hear it"
+        _tmux("send-keys", "-t", session, "x")
+        lines = _wait_for(session, _has("[look] harbour, ground: the streets"), "the look")
+        assert _has("Here: bob (a person), 1 south")(lines)
+        _tmux("send-keys", "-t", session, "q")
+        _wait_for(session, _has("CLIENT-EXITED 0"), "the client to exit")
+    finally:
+        stack.close()
+        _kill(session)
+        local.stop()
+    town_log = next(tmp_path.glob("town-harbour-*/town.jsonl"))
+    said = [json.loads(x) for x in town_log.read_text().splitlines() if '"kind":"chat"' in x]
+    assert [c["text"] for c in said] == ["hi there", "morning bob"]
