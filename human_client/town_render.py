@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 from typing import Any, Final
 
 from game_server import protocol
-from game_server.town.view import glyph_of
 from human_client.render import entity_glyph, object_glyph
 
 __all__ = ["TownModel", "describe_town_state", "draw_level", "panel_lines", "render_town_screen"]
@@ -153,7 +152,7 @@ def panel_lines(model: TownModel) -> list[str]:
     out.append("")
     out.append("Near:" if st.nearby else "Near: nobody")
     for n in st.nearby:
-        out.append(f"{glyph_of(str(n.get('role')))} {n.get('name')} - {n.get('where')}")
+        out.append(f"{entity_glyph(n)} {n.get('name')} - {n.get('where')}")
     return out
 
 

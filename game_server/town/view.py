@@ -264,6 +264,7 @@ class TownView:
                 "id": i,
                 "name": e.name,
                 "role": e.role,
+                "glyph": glyph_of(e.role),
                 "dist": d,
                 "where": direction(e.cell[0] - p.cell[0], e.cell[1] - p.cell[1]),
             }

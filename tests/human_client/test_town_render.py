@@ -27,7 +27,7 @@ def _model() -> TownModel:
                 {"id": "p2", "name": "bob", "pos": [51, 25], "role": "person"},
             ),
             ({"zone": "bakery", "id": "door", "kind": "door", "state": "closed", "cells": [[49, 25]]},),
-            ({"id": "p2", "name": "bob", "role": "person", "dist": 1, "where": "1 east"},),
+            ({"id": "p2", "name": "bob", "role": "person", "glyph": "P", "dist": 1, "where": "1 east"},),
             {
                 "id": "bakery",
                 "scenario": "queue",
