@@ -41,10 +41,12 @@ from scenarios.loader import Scenario, load_scenario
 __all__ = [
     "Mismatch",
     "ReplayError",
+    "TownVerifyReport",
     "VerifyReport",
     "load_world_for",
     "log_overrides",
     "verify_log",
+    "verify_town_log",
 ]
 
 #: Float tolerance when comparing logged metrics with re-simulated ones.
@@ -381,3 +383,98 @@ def verify_log(
         if diff_f:
             return report(Mismatch(last, footer_line, key, f"footer {key} differ: {diff_f}"), False)
     return report(None, True)
+
+
+@dataclass(frozen=True, slots=True)
+class TownVerifyReport:
+    """The result of checking one town log and the occurrence logs it names.
+
+    Attributes:
+        path: the town log.
+        ok: its hash chain holds, it has its footer, its last line is whole, and every
+            occurrence log it names exists and verifies (:func:`verify_log`).
+        chain: the town log's chain state (``verified``, ``unchained``, ``broken``).
+        complete: the footer is present.
+        truncated: the last line was cut.
+        frames: ``positions`` lines (the frames a playback shows).
+        events: ``event`` lines.
+        occurrences: the report of each occurrence log, in the order they ended.
+        problems: what is wrong, one sentence each (empty when ``ok``).
+    """
+
+    path: str
+    ok: bool
+    chain: str
+    complete: bool
+    truncated: bool
+    frames: int
+    events: int
+    occurrences: tuple[VerifyReport, ...] = ()
+    problems: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able dict (the occurrences' reports as :meth:`VerifyReport.to_dict`)."""
+        return {
+            "path": self.path,
+            "ok": self.ok,
+            "chain": self.chain,
+            "complete": self.complete,
+            "truncated": self.truncated,
+            "frames": self.frames,
+            "events": self.events,
+            "occurrences": [r.to_dict() for r in self.occurrences],
+            "problems": list(self.problems),
+        }
+
+
+def verify_town_log(path: str | Path) -> TownVerifyReport:
+    """Check a town log's chain and records, and re-simulate every occurrence log it names.
+
+    Args:
+        path: ``town.jsonl`` of a town run (the occurrence logs sit beside it).
+
+    Returns:
+        The report (a broken chain, a missing footer or an occurrence log that is missing
+        or does not verify are ``problems``, not exceptions).
+
+    Raises:
+        LogError: if it is not a town log or a record is malformed (naming the line).
+        OSError: if it cannot be read.
+    """
+    from game_server.town.town_log import read_town_log
+
+    town = read_town_log(path)
+    raw = town.raw
+    problems = []
+    if not raw.chain.ok:
+        problems.append(f"the town log's hash chain is {raw.chain.state}: {raw.chain.message}")
+    if raw.footer is None:
+        problems.append("the town log has no footer (the server did not shut down cleanly)")
+    if raw.truncated:
+        problems.append("the town log's last line was cut")
+    reports = []
+    cache: dict[Any, Any] = {}
+    for occ in town.occurrence_logs:
+        if not occ.is_file():
+            problems.append(f"occurrence log {occ.name} is missing")
+            continue
+        try:
+            rep = verify_log(occ, cache=cache)
+        except (ReplayError, ValueError) as exc:
+            problems.append(f"occurrence log {occ.name} cannot be replayed: {exc}")
+            continue
+        reports.append(rep)
+        if not rep.ok:
+            m = rep.mismatch
+            problems.append(f"occurrence log {occ.name} does not verify: {m.message if m else 'incomplete'}")
+    return TownVerifyReport(
+        str(path),
+        not problems,
+        raw.chain.state,
+        raw.footer is not None,
+        raw.truncated,
+        len(town.positions),
+        len(town.events),
+        tuple(reports),
+        tuple(problems),
+    )

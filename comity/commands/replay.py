@@ -53,6 +53,12 @@ def _verify(args: argparse.Namespace) -> int:
     reports: list[dict[str, Any]] = []
     worst = 0
     for path in args.logs:
+        if _is_town(path):
+            code = _verify_town(path, reports, json_out=args.json)
+            if code == 2 and not args.json:
+                return 2
+            worst = max(worst, code)
+            continue
         try:
             rep = verify_log(path, scenario_path=args.scenario)
         except (ReplayError, LogError) as exc:
@@ -82,6 +88,48 @@ def _verify(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(reports if len(reports) != 1 else reports[0], indent=2))
     return worst
+
+
+def _is_town(path: str) -> bool:
+    """Whether ``path`` is a town log (its first line's ``log`` is ``town``); ``False`` if unreadable."""
+    try:
+        with open(path, "rb") as f:
+            first = json.loads(f.readline() or b"{}")
+    except (OSError, ValueError):
+        return False
+    return isinstance(first, dict) and first.get("kind") == "header" and first.get("log") == "town"
+
+
+def _verify_town(path: str, reports: list[dict[str, Any]], *, json_out: bool) -> int:
+    """``--verify`` of a town log: its chain and records, then every occurrence log it names."""
+    from game_server.replay import verify_town_log
+    from game_server.session_log import LogError
+
+    try:
+        rep = verify_town_log(path)
+    except LogError as exc:
+        if json_out:
+            reports.append({"path": path, "ok": False, "error": str(exc)})
+        else:
+            print(f"comity replay: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if not json_out:
+            print(f"comity replay: error: cannot read {path}: {exc}", file=sys.stderr)
+        return 2
+    reports.append(rep.to_dict())
+    if not json_out:
+        n = len(rep.occurrences)
+        if rep.ok:
+            print(
+                f"{path}: ok, town log hash chain intact, {rep.frames} position frames, {rep.events} events; "
+                f"{n} occurrence log{'s' if n != 1 else ''} re-simulated, every state hash matches"
+            )
+        else:
+            print(f"{path}: FAILED: " + "; ".join(rep.problems))
+        for occ in rep.occurrences:
+            print(f"  {occ.path}: {'ok' if occ.ok else 'FAILED'}, {occ.ticks} ticks")
+    return 0 if rep.ok else 1
 
 
 def _plain(pb: Any, speed: float) -> int:
@@ -185,7 +233,17 @@ def run(args: argparse.Namespace) -> int:
         return _error(f"cannot read {args.logs[0]}: {exc}")
     if contents.header is None:
         return _error(f"{args.logs[0]}: the log has no header")
-    pb = Playback(contents, speed=args.speed if args.speed > 0 else 1.0)
+    pb: Any
+    if contents.header.get("log") == "town":
+        from game_server.town.town_log import read_town_log
+        from human_client.town_playback import TownPlayback
+
+        try:
+            pb = TownPlayback(read_town_log(args.logs[0]), speed=args.speed if args.speed > 0 else 1.0)
+        except LogError as exc:
+            return _error(str(exc))
+    else:
+        pb = Playback(contents, speed=args.speed if args.speed > 0 else 1.0)
     if args.start:
         pb.seek_tick(args.start)
     if args.plain or not sys.stdout.isatty():

@@ -481,6 +481,9 @@ class TownHost:
             return
         self.closed = True
         running = {zid: occ.number for zid, occ in self.town.occurrences().items()}
+        last = self.town_log.last_positions if self.town_log is not None else None
+        if self.positions_every and last != self.town.tick:  # the last frame: where everyone was at the end
+            self._write("positions", self.town.tick, self.town.tick / self.town.tick_hz, self.town.snapshot())
         self._write(
             "footer",
             ticks=self.town.tick,

@@ -22,7 +22,8 @@ Its lines, each a JSON object with a ``kind``:
 ``chat``       ``{tick, from, name, how, text, heard_by}``: a ``say`` or ``emote`` (``how``) and
                the town ids within the chat radius
 ``positions``  ``{tick, time, people, extras, zones}``: the town's snapshot
-               (:meth:`TownWorld.snapshot`) every ``positions_every`` ticks
+               (:meth:`TownWorld.snapshot`) every ``positions_every`` ticks, and
+               once more at the end
 ``footer``     ``{ticks, reason, occurrences, running, joins, timing}``
 """
 
@@ -92,6 +93,8 @@ class TownLog:
     def __init__(self, run_dir: str | os.PathLike[str], *, fsync_every: int = 0) -> None:
         self.run_dir = Path(run_dir)
         self.log = SessionLog(self.run_dir / TOWN_LOG_NAME, fsync_every=fsync_every)
+        #: the town tick of the last ``positions`` line written (``None`` before the first)
+        self.last_positions: int | None = None
 
     @property
     def path(self) -> Path:
@@ -137,6 +140,7 @@ class TownLog:
 
     def positions(self, tick: int, town_time: float, snapshot: Mapping[str, Any]) -> None:
         """Write the town's snapshot (people, extras, zones) at ``tick``."""
+        self.last_positions = tick
         self.log.write(
             {
                 "kind": "positions",

@@ -1,0 +1,135 @@
+"""A town run's logs, from the real town server: the town log (chain, records) and one session log per
+occurrence in the run folder, which ``comity replay --verify`` and ``comity analyze`` read unchanged;
+``comity replay town.jsonl`` plays the whole town back; tampering and a cut last line are caught."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import pytest
+from serverkit import TIMEOUT, run
+from townkit import join, running_town, send, walk_to
+from websockets.exceptions import ConnectionClosed
+
+from comity.cli import main as comity
+from game_server.replay import verify_town_log
+from game_server.session_log import read_log
+from game_server.town.town_log import read_town_log
+
+BAKERY_DOOR = (21, 11)
+
+
+@pytest.fixture(scope="module")
+def town_run(tmp_path_factory) -> Path:
+    """A town run: ann walks into the bakery and plays its occurrence out, bob stays; then the server stops."""
+    tmp = tmp_path_factory.mktemp("town")
+
+    async def main():
+        async with running_town(tmp, tick_hz=200.0) as server:
+            a, wa = await join(server, "ann")
+            b, _wb = await join(server, "bob")
+            await send(b, type="say", text="see you")
+            pid = wa["player_id"]
+            await walk_to(server, a, pid, BAKERY_DOOR, lambda m: m["zone"] is not None and m["zone"]["seat"])
+
+            async def played_out():
+                while server.host.town.occurrences() or not server.host.occurrence_logs:
+                    await asyncio.sleep(0.02)
+
+            await asyncio.wait_for(played_out(), 6 * TIMEOUT)
+            for ws in (a, b):
+                await send(ws, type="bye")
+                with contextlib.suppress(ConnectionClosed, TimeoutError):
+                    while True:
+                        await asyncio.wait_for(ws.recv(), TIMEOUT)
+
+    run(main())
+    return next((tmp / "logs").glob("town-harbour-*"))
+
+
+def test_the_town_log_is_chained_and_records_joins_occurrences_chat_positions_and_leaves(town_run):
+    town = read_town_log(town_run / "town.jsonl")
+    assert town.raw.chain.ok and town.raw.footer["reason"] == "shutdown" and town.raw.footer["occurrences"] == 1
+    h = town.header
+    assert h["town"] == "harbour" and h["tick_hz"] == 4 and h["positions_every"] == 4 and len(h["content_hash"]) == 64
+    kinds = [e["event"]["type"] for e in town.events]
+    assert kinds.count("joined") == 2 and kinds.count("left") == 2
+    assert kinds.index("occurrence_started") < kinds.index("occurrence_ended")
+    assert [c["text"] for c in town.chat] == ["see you"]
+    assert all(p["tick"] % 4 == 0 for p in town.positions[:-1]) and len(town.positions) >= 3
+    assert town.positions[-1]["tick"] == town.raw.footer["ticks"]
+    ended = next(e["event"] for e in town.events if e["event"]["type"] == "occurrence_ended")
+    assert town.occurrence_logs == (town_run / ended["log"],)
+
+
+def test_each_occurrence_log_is_todays_format_and_verifies_and_analyzes(town_run, capsys):
+    (occ,) = read_town_log(town_run / "town.jsonl").occurrence_logs
+    log = read_log(occ)
+    assert log.header["scenario"] == "queue" and log.header["conditions"]["zone"] == "bakery"
+    assert "p1" in [s["participant"] for s in log.header["seats"].values()]
+    assert comity(["replay", "--verify", str(occ)]) == 0
+    assert comity(["analyze", str(town_run)]) == 0
+    out = capsys.readouterr().out
+    assert "queue" in out
+
+
+def test_replay_verifies_the_town_log_and_plays_the_whole_town_back(town_run, capsys):
+    path = town_run / "town.jsonl"
+    rep = verify_town_log(path)
+    assert rep.ok and rep.chain == "verified" and len(rep.occurrences) == 1 and rep.occurrences[0].ok
+    assert comity(["replay", "--verify", str(path)]) == 0
+    assert "ok, town log hash chain intact" in capsys.readouterr().out
+    assert comity(["replay", "--plain", "--speed", "0", str(path)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("start: town harbour") and out[-1] == 'end: "shutdown"'
+    frames = [x for x in out if x.startswith("tick ")]
+    assert len(frames) == len(read_town_log(path).positions)
+    text = "\n".join(out)
+    assert "p1 joined (person)" in text and "bakery #0 (queue) started: p1 as" in text and "bob: see you" in text
+    assert "active bakery#0" in text
+
+
+def test_the_playback_screen_draws_every_level_with_everyone(town_run):
+    from human_client.town_playback import TownPlayback
+
+    pb = TownPlayback(read_town_log(town_run / "town.jsonl"))
+    pb.step(1)
+    lines = pb.screen(100, 70)
+    assert len(lines) == 70 and all(len(x) == 100 for x in lines)
+    assert lines[0].startswith("town harbour | t=")
+    assert any(x.startswith("ground: lift_ground") for x in lines) and any(
+        x.startswith("upper: lift_upper") for x in lines
+    )
+    assert sum(x.count("P") for x in lines[1:43]) == 2  # ann and bob on the ground floor
+
+
+def test_a_tampered_or_cut_town_log_is_caught(town_run, tmp_path, capsys):
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(town_run, copy)
+    path = copy / "town.jsonl"
+    good = path.read_text().splitlines(keepends=True)
+    i = next(i for i, x in enumerate(good) if '"kind":"chat"' in x)
+    bad = list(good)
+    bad[i] = bad[i].replace("see you", "see yuo")
+    path.write_text("".join(bad))
+    assert comity(["replay", "--verify", str(path)]) == 1
+    out = capsys.readouterr().out
+    assert "FAILED" in out and "hash chain is broken" in out, out
+    path.write_text("".join(good[:-1]) + good[-1][:20])  # a crash in the middle of the footer
+    rep = verify_town_log(path)
+    assert rep.truncated and not rep.complete and rep.chain == "verified" and not rep.ok
+    assert any("no footer" in p for p in rep.problems) and rep.occurrences[0].ok
+    header = json.loads(good[0])
+    del header["chain"], header["levels"]
+    path.write_text(json.dumps(header) + "\n")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert comity(["replay", "--verify", str(path)]) == 2
+        assert comity(["replay", "--plain", str(path)]) == 2
+    assert "the header misses field 'levels'" in err.getvalue()
