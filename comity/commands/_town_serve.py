@@ -30,6 +30,12 @@ def add_town_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="people one address may have in the town at once (0: no limit; default 16)",
     )
+    g.add_argument(
+        "--tick-trace",
+        default=None,
+        metavar="FILE",
+        help="append each town tick's start time and lateness to FILE (for bench/town_load.py)",
+    )
 
 
 def parse_view(text: str) -> tuple[int, int]:
@@ -60,6 +66,7 @@ def build_town_server(
     max_people_per_address: int = 16,
     fsync_every: int = 0,
     limits: dict[str, Any] | None = None,
+    tick_trace: str | None = None,
 ) -> Any:
     """Load a town and build its :class:`~game_server.town.server.TownServer` (not started).
 
@@ -106,6 +113,7 @@ def build_town_server(
         log_dir=log_dir,
         fsync_every=fsync_every,
         seed=seed,
+        tick_trace=tick_trace,
     )
     return TownServer(TownHost(world, config), ServerConfig(host=host, port=port, **(limits or {})))
 

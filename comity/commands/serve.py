@@ -406,6 +406,7 @@ def _run_town(args: argparse.Namespace) -> int:
             max_people_per_address=args.max_people_per_address,
             fsync_every=args.fsync_every,
             limits=server_limits(args),
+            tick_trace=args.tick_trace,
         )
     except (ScenarioError, PlannerError, ValueError) as exc:
         return _error(str(exc))

@@ -82,6 +82,9 @@ class TownHostConfig:
         positions_hz: position lines a second in the town log (on the town's clock).
         fsync_every: fsync the town log every N lines (0: never).
         seed: the town's seed (logged).
+        tick_trace: a file to which each tick's start (wall clock, Unix seconds) and
+            lateness (seconds) are appended, one ``START LATE`` line a tick
+            (``bench/town_load.py`` reads it; ``None``: none).
     """
 
     tick_hz: float | None = None
@@ -97,6 +100,7 @@ class TownHostConfig:
     positions_hz: float = 1.0
     fsync_every: int = 0
     seed: int = 0
+    tick_trace: str | None = None
 
 
 class _Bucket:
@@ -368,10 +372,20 @@ class TownHost:
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         self.schedule.begin(loop.time())
+        trace = open(self.config.tick_trace, "a", buffering=1 << 16) if self.config.tick_trace else None  # noqa: SIM115
+        try:
+            await self._ticks(loop, trace)
+        finally:
+            if trace is not None:
+                trace.close()
+
+    async def _ticks(self, loop: asyncio.AbstractEventLoop, trace: Any) -> None:
         while not self.closed:
             late = await self.schedule.wait_next(loop)
             if self.closed:
                 break
+            if trace is not None:
+                trace.write(f"{time.time():.6f} {max(0.0, late):.6f}\n")
             t0 = loop.time()
             try:
                 self.tick(late)
@@ -420,16 +434,14 @@ class TownHost:
             if p.member is None:
                 continue
             try:
-                body = self.view.state(p.pid)
+                body = self.view.state_json(p.pid)
             except Exception:  # one person's state failing never costs the others theirs
                 log.exception("town state for %s failed", p.pid)
                 continue
             notices, p.notices = p.notices, []
-            body["time"] = round(stamp, 3)
-            body["events"] = []
-            body["messages"] = notices
+            said = json.dumps(notices, ensure_ascii=False) if notices else "[]"
             p.member.push_state(
-                '{"type":"town_state",' + json.dumps(body, separators=(",", ":"), ensure_ascii=False)[1:]
+                f'{{"type":"town_state",{body[1:-1]},"events":[],"messages":{said},"time":{stamp:.3f}}}'
             )
         if self.positions_every and self.town.tick % self.positions_every == 0:
             self._write(

@@ -2,9 +2,9 @@
 
 Pure reading of a :class:`~game_server.town.world.TownWorld`'s public state (its
 people, zones, occurrences, maps and tick); no sockets, no clock. The server calls
-:meth:`TownView.refresh` once a tick (it indexes everyone by level and by block of
-cells, so a state costs what is near, not the whole town), then
-:meth:`TownView.state` for each connected person, :meth:`TownView.hearers` for
+:meth:`TownView.refresh` once a tick (it indexes everyone by level, as arrays of
+positions, and encodes each entity once a tick), then :meth:`TownView.state_json`
+(or :meth:`TownView.state`) for each connected person, :meth:`TownView.hearers` for
 local chat and :meth:`TownView.describe` for a ``look``.
 
 Distances are Chebyshev (``max(|dx|, |dy|)``): a radius *r* is the square of side
@@ -21,16 +21,18 @@ their states (``the lift_door (door) is open, closes in 3 s``), and the zones ne
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import json
 from dataclasses import dataclass
 from typing import Any, Final
 
+import numpy as np
+
 from game_server.world import Action
 
-__all__ = ["BLOCK", "TownView", "direction", "glyph_of"]
+__all__ = ["MAX_NEARBY", "TownView", "direction", "glyph_of"]
 
-#: Side of the square blocks people are indexed by (cells).
-BLOCK: Final = 16
+#: A state's ``nearby`` lists at most this many, nearest first (``look`` says how many more).
+MAX_NEARBY: Final = 12
 
 Cell = tuple[int, int]
 _DIRS: Final = ((Action.NORTH, "north"), (Action.SOUTH, "south"), (Action.EAST, "east"), (Action.WEST, "west"))
@@ -61,14 +63,38 @@ class _Ent:
     zone: str | None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "id": self.id,
-            "name": self.name,
-            "role": self.role,
-            "pos": [self.cell[0], self.cell[1]],
-            "glyph": glyph_of(self.role),
-            "zone": self.zone,
-        }
+        """The entity as a state lists it: ``{id, role, pos}``, ``zone`` in an occurrence, ``glyph`` for an extra."""
+        d: dict[str, Any] = {"id": self.id, "role": self.role, "pos": [self.cell[0], self.cell[1]]}
+        if self.zone is not None:
+            d["zone"] = self.zone
+        if self.role == "extra":
+            d["glyph"] = glyph_of(self.role)
+        return d
+
+
+class _LevelIndex:
+    """Everyone on one level after a tick, as arrays (positions, the order of their ids) for fast queries."""
+
+    def __init__(self, ents: list[_Ent]) -> None:
+        self.ents = ents
+        self.xs = np.fromiter((e.cell[0] for e in ents), dtype=np.int32, count=len(ents))
+        self.ys = np.fromiter((e.cell[1] for e in ents), dtype=np.int32, count=len(ents))
+        order = sorted(range(len(ents)), key=lambda j: ents[j].id)
+        self.rank = np.empty(len(ents), dtype=np.int32)
+        self.rank[order] = np.arange(len(ents), dtype=np.int32)
+        self.pos_of = {e.id: j for j, e in enumerate(ents)}
+        self._encoded: list[str] | None = None
+
+    def inside(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        """Indices of the entities inside the rectangle ``[x0, x1] x [y0, y1]``."""
+        xs, ys = self.xs, self.ys
+        return np.flatnonzero((xs >= x0) & (xs <= x1) & (ys >= y0) & (ys <= y1))
+
+    def encoded(self) -> list[str]:
+        """Each entity's JSON (:meth:`_Ent.to_dict`), encoded once."""
+        if self._encoded is None:
+            self._encoded = [json.dumps(e.to_dict(), separators=(",", ":"), ensure_ascii=False) for e in self.ents]
+        return self._encoded
 
 
 class TownView:
@@ -97,7 +123,7 @@ class TownView:
         self.height = height
         self.near_radius = near_radius
         self.chat_radius = chat_radius
-        self._blocks: dict[tuple[str, int, int], list[_Ent]] = {}
+        self._levels: dict[str, _LevelIndex] = {}
         self._by_id: dict[str, _Ent] = {}
         #: (level, x, y) -> zone id, for every cell of every zone's area
         self._zone_at: dict[tuple[str, int, int], str] = {}
@@ -115,6 +141,17 @@ class TownView:
                     cells = sorted(z.to_level(c) for c in o.cells)
                     objs[oid] = (o.kind, [[x, y] for x, y in cells])
             self._object_cells[zid] = objs
+        #: level -> (zone, object, kind, cells, bounding box) of every zone object on it
+        self._level_objects: dict[str, list[tuple[str, str, str, list[list[int]], tuple[int, int, int, int]]]] = {}
+        for zid, objs in self._object_cells.items():
+            for oid, (kind, cells) in objs.items():
+                box = (
+                    min(c[0] for c in cells),
+                    min(c[1] for c in cells),
+                    max(c[0] for c in cells),
+                    max(c[1] for c in cells),
+                )
+                self._level_objects.setdefault(town.zones[zid].spec.level, []).append((zid, oid, kind, cells, box))
         for level, mp in town.town.levels.items():
             for name, cells in mp.regions.items():
                 for x, y in cells:
@@ -127,7 +164,6 @@ class TownView:
     def refresh(self) -> None:
         """Index everyone's place after a tick (call before the tick's :meth:`state` calls)."""
         town = self.town
-        blocks: dict[tuple[str, int, int], list[_Ent]] = {}
         by_id: dict[str, _Ent] = {}
         ents: list[_Ent] = [_Ent(p.id, p.name, p.role, p.level, p.cell, p.zone) for p in town.people.values()]
         self._objects = {}
@@ -146,31 +182,33 @@ class TownView:
                         cell = z.to_level(occ.world.position(a.id))
                         ents.append(_Ent(f"{zid}/{a.id}", a.name, "extra", z.level, cell, zid))
             self._objects[zid] = {"states": states, "seconds": seconds}
+        by_level: dict[str, list[_Ent]] = {}
         for e in ents:
             by_id[e.id] = e
-            blocks.setdefault((e.level, e.cell[0] // BLOCK, e.cell[1] // BLOCK), []).append(e)
-        self._blocks, self._by_id = blocks, by_id
+            by_level.setdefault(e.level, []).append(e)
+        self._by_id = by_id
+        self._levels = {level: _LevelIndex(es) for level, es in by_level.items()}
 
-    def _within(self, level: str, x0: int, y0: int, x1: int, y1: int) -> Iterable[_Ent]:
-        """Every indexed entity on ``level`` inside the rectangle ``[x0, x1] x [y0, y1]``."""
-        for bx in range(max(0, x0) // BLOCK, max(0, x1) // BLOCK + 1):
-            for by in range(max(0, y0) // BLOCK, max(0, y1) // BLOCK + 1):
-                for e in self._blocks.get((level, bx, by), ()):
-                    if x0 <= e.cell[0] <= x1 and y0 <= e.cell[1] <= y1:
-                        yield e
+    def _within(self, level: str, x0: int, y0: int, x1: int, y1: int) -> list[_Ent]:
+        """Every indexed entity on ``level`` inside the rectangle ``[x0, x1] x [y0, y1]``, in index order."""
+        idx = self._levels.get(level)
+        return [] if idx is None else [idx.ents[j] for j in idx.inside(x0, y0, x1, y1)]
 
     def near(self, pid: str, radius: int) -> list[tuple[int, str, Any]]:
         """``(distance, id, entity)`` of everyone else within ``radius`` of ``pid``, nearest first (ties by id)."""
         me = self._by_id.get(pid)
         if me is None:
             return []
-        x, y = me.cell
-        out = []
-        for e in self._within(me.level, x - radius, y - radius, x + radius, y + radius):
-            if e.id != pid:
-                out.append((max(abs(e.cell[0] - x), abs(e.cell[1] - y)), e.id, e))
-        out.sort(key=lambda t: (t[0], t[1]))
-        return out
+        idx = self._levels[me.level]
+        d = np.maximum(np.abs(idx.xs - me.cell[0]), np.abs(idx.ys - me.cell[1]))
+        cand = np.flatnonzero(d <= radius)
+        cand = cand[cand != idx.pos_of[pid]]
+        order = cand[np.lexsort((idx.rank[cand], d[cand]))]
+        return [(int(d[j]), idx.ents[j].id, idx.ents[j]) for j in order]
+
+    def nearest(self, pid: str, radius: int, k: int) -> list[tuple[int, str, Any]]:
+        """The ``k`` first of :meth:`near` (``pid``, ``radius``)."""
+        return self.near(pid, radius)[:k]
 
     def hearers(self, pid: str) -> list[str]:
         """The town ids within :attr:`chat_radius` of ``pid`` on their level, ``pid`` included (extras excluded)."""
@@ -230,35 +268,21 @@ class TownView:
     def objects_in(self, level: str, x0: int, y0: int, x1: int, y1: int) -> list[dict[str, Any]]:
         """Zone objects with a cell inside the rectangle: ``{zone, id, kind, state, cells, seconds_left?}``."""
         out = []
-        for zid, objs in self._object_cells.items():
-            if self.town.zones[zid].spec.level != level:
+        for zid, oid, kind, cells, (bx0, by0, bx1, by1) in self._level_objects.get(level, ()):
+            if bx1 < x0 or bx0 > x1 or by1 < y0 or by0 > y1:
+                continue
+            if not any(x0 <= c[0] <= x1 and y0 <= c[1] <= y1 for c in cells):
                 continue
             now = self._objects.get(zid, {"states": {}, "seconds": {}})
-            for oid, (kind, cells) in objs.items():
-                if not any(x0 <= c[0] <= x1 and y0 <= c[1] <= y1 for c in cells):
-                    continue
-                d: dict[str, Any] = {
-                    "zone": zid,
-                    "id": oid,
-                    "kind": kind,
-                    "state": now["states"].get(oid),
-                    "cells": cells,
-                }
-                if oid in now["seconds"]:
-                    d["seconds_left"] = now["seconds"][oid]
-                out.append(d)
+            d: dict[str, Any] = {"zone": zid, "id": oid, "kind": kind, "state": now["states"].get(oid), "cells": cells}
+            if oid in now["seconds"]:
+                d["seconds_left"] = now["seconds"][oid]
+            out.append(d)
         return out
 
-    def state(self, pid: str) -> dict[str, Any]:
-        """The body of ``pid``'s ``town_state`` (without ``type``, ``time``, ``events`` and ``messages``).
-
-        Raises:
-            KeyError: if ``pid`` is not in the town.
-        """
+    def _rest(self, pid: str, level: str, x0: int, y0: int, w: int, h: int) -> dict[str, Any]:
+        """Everything of ``pid``'s state but the entities."""
         p = self.town.people[pid]
-        level, x0, y0, w, h = self.viewport(pid)
-        x1, y1 = x0 + w - 1, y0 + h - 1
-        ents = [e.to_dict() for e in self._within(level, x0, y0, x1, y1)]
         nearby = [
             {
                 "id": i,
@@ -268,7 +292,7 @@ class TownView:
                 "dist": d,
                 "where": direction(e.cell[0] - p.cell[0], e.cell[1] - p.cell[1]),
             }
-            for d, i, e in self.near(pid, self.near_radius)
+            for d, i, e in self.nearest(pid, self.near_radius, MAX_NEARBY)
         ]
         return {
             "tick": self.town.tick,
@@ -276,12 +300,36 @@ class TownView:
             "level": level,
             "pos": [p.cell[0], p.cell[1]],
             "view": [x0, y0, w, h],
-            "entities": ents,
-            "objects": self.objects_in(level, x0, y0, x1, y1),
+            "objects": self.objects_in(level, x0, y0, x0 + w - 1, y0 + h - 1),
             "nearby": nearby,
             "zone": self.zone_info(pid),
             "quest": self.quest(pid),
         }
+
+    def state(self, pid: str) -> dict[str, Any]:
+        """The body of ``pid``'s ``town_state`` (without ``type``, ``time``, ``events`` and ``messages``).
+
+        ``nearby`` lists the :data:`MAX_NEARBY` nearest at most; ``entities`` everyone in the viewport.
+
+        Raises:
+            KeyError: if ``pid`` is not in the town.
+        """
+        level, x0, y0, w, h = self.viewport(pid)
+        ents = [e.to_dict() for e in self._within(level, x0, y0, x0 + w - 1, y0 + h - 1)]
+        return {**self._rest(pid, level, x0, y0, w, h), "entities": ents}
+
+    def state_json(self, pid: str) -> str:
+        """:meth:`state` as JSON text (an object), built fast for a crowd: each entity is encoded once a tick.
+
+        Raises:
+            KeyError: if ``pid`` is not in the town.
+        """
+        level, x0, y0, w, h = self.viewport(pid)
+        idx = self._levels[level]
+        enc = idx.encoded()
+        ents = ",".join([enc[j] for j in idx.inside(x0, y0, x0 + w - 1, y0 + h - 1)])
+        body = json.dumps(self._rest(pid, level, x0, y0, w, h), separators=(",", ":"), ensure_ascii=False)
+        return body[:-1] + ',"entities":[' + ents + "]}"
 
     # ------------------------------------------------------------ look
 
@@ -323,9 +371,12 @@ class TownView:
                 exits.append(name)
         r = self.near_radius
         here = []
-        for _d, _i, e in self.near(pid, r):
+        near = self.near(pid, r)
+        for _d, _i, e in near[:MAX_NEARBY]:
             what = {"person": "a person", "npc": "an NPC", "extra": f"in {e.zone}'s encounter"}.get(e.role, e.role)
             here.append(f"{e.name} ({what}), {direction(e.cell[0] - p.cell[0], e.cell[1] - p.cell[1])}")
+        if len(near) > MAX_NEARBY:
+            here.append(f"and {len(near) - MAX_NEARBY} more within {r} cells")
         x, y = p.cell
         objects = []
         for o in self.objects_in(p.level, x - r, y - r, x + r, y + r):

@@ -48,7 +48,7 @@ def test_agents_see_each_other_walk_into_an_encounter_and_are_rewarded_for_it():
 def test_the_episode_is_truncated_at_max_cycles_and_bad_options_are_refused():
     e = town_parallel_env(people=1, max_cycles=3)
     e.reset(seed=0)
-    for i in range(3):
+    for _ in range(3):
         _, _, term, trunc, _ = e.step({"person_0": 0})
     assert trunc == {"person_0": True} and term == {"person_0": False} and e.agents == []
     for kw, text in (
