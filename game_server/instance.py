@@ -236,6 +236,18 @@ class Instance:
                 self.watch(self, event, detail)
 
     def _seat_changed(self, seat: Seat, what: str) -> None:
+        if what == "person_type":  # logged, not announced: nobody changed seats
+            self._write(
+                SeatRecord(
+                    int(self.world.tick),
+                    seat.agent_id,
+                    what,
+                    seat.participant,
+                    self.seat_table.controller_kind(seat),
+                    person_type=self.seat_table.person_type(seat),
+                )
+            )
+            return
         self._tell("seat", seat=seat.agent_id, what=what, name=seat.name, kind=seat.kind.value)
         self._write(
             SeatRecord(

@@ -13,7 +13,9 @@ Rules of this module (the one place where an instance's seats are filled):
 - A token is a fresh ``secrets.token_urlsafe`` per seat taken; it is compared in
   constant time and only ever against this table's seats.
 - Seat changes are reported through ``on_change(seat, what)`` (the instance logs
-  them); a controller that fails is reported through ``notice(text)`` and its avatar
+  them), and so is a local controller's drawn person type (``what`` is
+  ``person_type``, :meth:`SeatTable.person_type` says which) on the tick it first
+  shows; a controller that fails is reported through ``notice(text)`` and its avatar
   stays for that tick.
 """
 
@@ -63,6 +65,8 @@ class SeatTable:
         self.seats: dict[str, Seat] = {}
         #: seat -> the controller its client said drives it (``hello.controller``), while that client holds it
         self.client_controllers: dict[str, str] = {}
+        #: seat -> the person type its local controller drew last (reported once per draw)
+        self._types: dict[str, str] = {}
         for agent in world.agent_ids:
             role = str(world.roles[agent])
             kind = config.seats.get(agent) or self._default_kind(role)
@@ -225,9 +229,24 @@ class SeatTable:
                 except Exception as exc:  # a controller bug must not stop the world
                     self._notice(f"controller of {seat.agent_id} failed: {exc!r}"[:200])
                     actions[seat.agent_id] = "stay"
+                self._report_type(seat)
             else:
                 actions[seat.agent_id] = "stay"
         return actions
+
+    def person_type(self, seat: Seat) -> str | None:
+        """The person type the seat's local controller drew (a population's scripted player), else ``None``."""
+        if seat.member is not None or seat.controller is None:
+            return None
+        t = getattr(seat.controller, "person_type", None)
+        return str(t) if t is not None else None
+
+    def _report_type(self, seat: Seat) -> None:
+        """Report a newly drawn person type of the seat's controller (``on_change(seat, "person_type")``)."""
+        t = self.person_type(seat)
+        if t is not None and self._types.get(seat.agent_id) != t:
+            self._types[seat.agent_id] = t
+            self._on_change(seat, "person_type")
 
     def beliefs(self) -> dict[str, Any] | None:
         """The NPC controllers' beliefs (for the log), or ``None`` without any."""

@@ -209,10 +209,15 @@ class TickRecord:
 
 @dataclass(frozen=True, slots=True)
 class SeatRecord:
-    """A seat changed hands (``join``, ``rejoin``, ``drop``, ``bye``, ``expired``).
+    """A seat changed hands (``join``, ``rejoin``, ``drop``, ``bye``, ``expired``), or its
+    local controller drew a person type (``person_type``).
 
     ``controller`` is ``client`` (``client:KIND`` when the client's hello named its
-    controller), ``local`` or ``none``.
+    controller), ``local`` or ``none``. ``person_type`` is the type a local scripted
+    player of a population drew for this episode (``polite``, ``brisk`` of
+    ``brisk_hesitant``...; the arena's ``people_types``), written with event
+    ``person_type`` on the tick it first acts and again whenever a new local
+    controller of the seat draws one; ``None`` on the other events.
     """
 
     tick: int
@@ -220,6 +225,7 @@ class SeatRecord:
     event: str
     participant: str | None
     controller: str
+    person_type: str | None = None
     kind: Literal["seat"] = "seat"
 
 
