@@ -6,7 +6,10 @@ the people's intentions and delays are drawn alike and controllers can be compar
 pair by pair (:mod:`npc_agent.arena_stats`). An episode is a pure function of the
 scenario, the controller, the players and its seed: policies are prepared (compiled
 and solved, cached) once in the parent process before any episode, the NPC's policy
-is deterministic, and the scripted players draw from ``default_rng([seed, 2])``. So
+is deterministic, and every seat's controller draws from its own generator
+``default_rng([seed, 2, seat index])``, so a scripted person draws the same type,
+delays and moves whichever NPC plays beside them (pairs differ only by what the NPC
+does, and by the people's reactions to it). So
 results do not depend on the backend or the number of workers.
 
 Backends: ``local`` (a ``concurrent.futures`` process pool, ``fork`` where the
@@ -198,7 +201,9 @@ def play_arena_episode(
     name = kind if kind in KINDS else "reactive:" + kind.partition(":")[2]
     npc = npc_controller(name, ControllerContext(npc_id, scenario), plans)  # the plans prepared before any episode
     controllers = {npc_id: npc, **fill_seats(spec, [npc_id], default=players)}
-    rng = np.random.default_rng([seed, 2])
+    # every seat its own generator (as in the server): a person draws the same type, delays and moves
+    # whichever NPC plays, so the episodes of two controllers are paired in the people too
+    rngs = {sid: np.random.default_rng([seed, 2, i]) for i, sid in enumerate(world.agent_ids)}
     log = _open_log(log_dir, scenario, kind, index, seed, players, world) if log_dir else None
     recorder = TrajectoryRecorder(world) if spec.grounding.abstraction is not None else None
     goals_series: dict[str, list[dict[str, float]]] = {}
@@ -207,7 +212,7 @@ def play_arena_episode(
     chokes = choke_cells(world)
     items = list(controllers.items())
     while not world.done:
-        actions = {sid: c.act(world, rng) for sid, c in items}
+        actions = {sid: c.act(world, rngs[sid]) for sid, c in items}
         d = getattr(npc, "last_decision", None)
         if d is not None:
             for pid, post in (d.get("goals") or {}).items():

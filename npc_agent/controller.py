@@ -477,8 +477,7 @@ class PolicyController:
             self._macro.start(d["grounded"])
         if self.tracker is not None and self.last_decision is not None:
             self.last_decision["goals"] = self.tracker.posterior()
-        move = self._macro.tick()
-        return move if self.shield is None else self.shield.filter(move)
+        return self._macro.tick(None if self.shield is None else self.shield.filter)
 
     def belief(self) -> dict[str, Any] | None:
         """The last decision (for the session log's per-tick ``beliefs``)."""

@@ -20,7 +20,8 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
   as ``position``: ``outside -> doorway``) the action has had its one abstract effect
   and the NPC holds still for the rest of the step, as in the model, where one
   ``back`` is one step out of the doorway and not four.
-* A courtesy reflex while holding still: if its standing cell stopped someone's
+* A courtesy reflex while holding still (a chosen ``wait``, a finished step, or a
+  step the social safety layer refused): if its standing cell stopped someone's
   move on the last tick (the world's ``ticks_blocking`` counter went up), it steps
   to a free neighbouring cell that keeps its own abstract position. The models
   assume that a waiting NPC is not in anyone's way (``robot == outside`` never
@@ -235,8 +236,16 @@ class MacroStep:
         self._start_sig = self_signature(self.world, self.me)
         self._done = False
 
-    def tick(self) -> Action:
+    def tick(self, allow: Callable[[Action], Action] | None = None) -> Action:
         """The grid move for this tick.
+
+        Args:
+            allow: a filter of grid moves below the policy (the social safety layer,
+                :meth:`npc_agent.shield.Shield.filter`): it returns the move itself or the
+                move the NPC may make instead. A move it turns into ``STAY`` is a refused
+                step, and the courtesy reflexes then apply as they do to a chosen ``STAY``
+                (the NPC that may not walk on does not stand in the way it came to wait
+                in); every reflex's move goes through ``allow`` too.
 
         Raises:
             game_server.world.WorldError: if the scenario does not ground the action.
@@ -256,12 +265,15 @@ class MacroStep:
             g = w.spec.grounding.actions.get(self.action)
             if g is not None and g.kind == "toward":  # someone stands in the way: walk around them
                 move = self._detour(g.region)
+        if allow is not None:
+            move = allow(move)
         if move == Action.STAY and self.courtesy:
             off = self._off_paths()  # a wait or a finished step alike, once arrived
             if off != Action.STAY:
-                return off
+                return off if allow is None else allow(off)
             if blocked_someone:
-                return self._step_aside()
+                aside = self._step_aside()
+                return aside if allow is None else allow(aside)
         return move
 
     def _paths(self) -> set[int]:

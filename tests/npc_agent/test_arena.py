@@ -11,6 +11,7 @@ from comity.cli import main
 from game_server.session_log import read_log
 from npc_agent.arena import ArenaConfig, episode_seed, run_arena
 from npc_agent.arena_stats import mean_ci, paired_tests, summarize, wilson
+from npc_agent.controller import prepare
 
 
 def config(**kw):
@@ -70,10 +71,16 @@ def test_arena_episodes_are_logged_like_a_study(tmp_path, elevator_04, elevator_
     assert report.ok and report.ticks == report.hashed == len(ticks)
 
 
-def test_pogsmdp_beats_the_memoryless_pomdp_when_passengers_exit(elevator_04, elevator_plans):
-    recs = run_arena(
-        config(episodes=12, npcs=("pogsmdp", "pomdp")), scenario=elevator_04, plans=elevator_plans, progress=False
-    )
+def test_pogsmdp_beats_the_memoryless_pomdp_when_passengers_exit(elevator_04, npc_cache):
+    """The models compared as planned: without the social safety layer below them (with it, a
+    memoryless POMDP that walks to the door and is refused steps aside and ties against polite people)."""
+    from dataclasses import replace
+
+    from tests.npc_agent.conftest import TEST_OPTIONS
+
+    opts = replace(TEST_OPTIONS, shield=False)
+    plans = {k: prepare(k, elevator_04, opts, cache=npc_cache, quiet=True) for k in ("pogsmdp", "pomdp")}
+    recs = run_arena(config(episodes=12, npcs=("pogsmdp", "pomdp")), scenario=elevator_04, plans=plans, progress=False)
     s = summarize(recs)
     assert (
         s["controllers"]["pogsmdp"]["by_profile"]["exit"]["mean"]

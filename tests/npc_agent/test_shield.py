@@ -100,3 +100,26 @@ def test_without_the_shield_the_same_npc_bumps_in(quick_plans):
     cfg = ArenaConfig(scenario="elevator", npcs=("pogsmdp",), players="hesitant", episodes=20, seed=3)
     recs = run_arena(cfg, scenario=sc, plans=unshielded, progress=False)
     assert sum(r["npc_bumps"] for r in recs) > 0 and sum(r["choke_ticks"] for r in recs) > 0
+
+
+def test_a_refused_step_in_someones_way_becomes_a_step_aside():
+    """The NPC's policy says walk in, the shield refuses (the passenger is in the doorway), and the NPC
+    stands where it stopped the passenger: it steps aside, keeping its abstract position, not stays."""
+    from npc_agent.grounding import MacroStep
+
+    world, door, below = _lift_with_a_waiting_passenger()
+    world.step({"npc_0": Action.SOUTH})  # out of the doorway, in front of it
+    macro = MacroStep(world, "npc_0")
+    macro.start("move")
+    macro.tick()  # in step with the world's counters
+    world.step({"player_0": Action.SOUTH})  # the passenger steps into the doorway
+    world.step({"player_0": Action.SOUTH})  # ... and is stopped by the robot in front of it
+    assert world.agent("player_0").cell == door and world.agent("npc_0").cell == below
+    shield = Shield(world, "npc_0")
+    assert shield.filter(macro.tick()) == Action.STAY  # the policy's move, refused: it would stay in the way
+    macro.start("move")
+    world.step({"player_0": Action.SOUTH})  # stopped once more
+    aside = macro.tick(shield.filter)
+    assert aside in (Action.EAST, Action.WEST, Action.SOUTH)  # any free cell of the lobby
+    world.step({"npc_0": aside, "player_0": Action.SOUTH})
+    assert world.agent("player_0").cell == below  # the way is free
