@@ -37,7 +37,7 @@ from game_server.abstract_log import TrajectoryRecorder
 from game_server.controllers import ControllerContext
 from game_server.model_trajectory import modelled_return
 from game_server.world import World
-from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyController, prepare
+from npc_agent.controller import KINDS, POLICY_KINDS, Plan, PlanOptions, PolicyController, ReactiveController, prepare
 from npc_agent.factory import npc_controller
 from npc_agent.population import fill_seats
 from npc_agent.progress import ProgressLine
@@ -54,6 +54,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ArenaConfig",
     "BACKENDS",
+    "SHIELDED_REACTIVE",
     "episode_seed",
     "play_arena_episode",
     "prepare_plans",
@@ -62,6 +63,8 @@ __all__ = [
 ]
 
 BACKENDS = ("local", "ray")
+#: The reactive rule with the shield below it (:class:`npc_agent.controller.ReactiveController` ``shield=True``).
+SHIELDED_REACTIVE = "reactive+shield"
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,7 +73,7 @@ class ArenaConfig:
 
     Attributes:
         scenario: scenario name or path.
-        npcs: controller kinds (:data:`npc_agent.controller.KINDS`).
+        npcs: controller kinds (:data:`npc_agent.controller.KINDS`, or :data:`SHIELDED_REACTIVE`).
         players: scripted preset for every other seat (``scripted:polite``...).
         episodes: episodes per controller.
         seed: the run's seed.
@@ -115,7 +118,7 @@ def prepare_plans(
     """
     plans = {}
     for kind in npcs:
-        if kind not in KINDS and not kind.startswith("scripted:"):
+        if kind not in KINDS and kind != SHIELDED_REACTIVE and not kind.startswith("scripted:"):
             raise ValueError(f"unknown NPC controller {kind!r} (one of: {', '.join(KINDS)})")
         if kind in POLICY_KINDS:
             plans[kind] = prepare(kind, scenario, options, cache=cache, quiet=quiet)
@@ -198,8 +201,11 @@ def play_arena_episode(
     spec = scenario.world
     npc_id = _npc_seat(spec)
     world = World(spec, seed)
-    name = kind if kind in KINDS else "reactive:" + kind.partition(":")[2]
-    npc = npc_controller(name, ControllerContext(npc_id, scenario), plans)  # the plans prepared before any episode
+    if kind == SHIELDED_REACTIVE:  # the hand-written rule with the policies' social safety layer below it
+        npc: Any = ReactiveController(npc_id, shield=True)
+    else:
+        name = kind if kind in KINDS else "reactive:" + kind.partition(":")[2]
+        npc = npc_controller(name, ControllerContext(npc_id, scenario), plans)  # plans prepared before any episode
     controllers = {npc_id: npc, **fill_seats(spec, [npc_id], default=players)}
     # every seat its own generator (as in the server): a person draws the same type, delays and moves
     # whichever NPC plays, so the episodes of two controllers are paired in the people too

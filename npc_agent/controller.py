@@ -119,6 +119,10 @@ class PlanOptions:
         unmodelled: weight of the unmodelled-delay component mixed into every person
             event's delay before compiling (:func:`planner.timing.delay_mixture.model_with_unmodelled`);
             0: the authored delays as they are.
+        max_iterations: stop the solver after this many stages (``None``: only the time
+            limit and the precision stop it). With a time limit that is never reached, a
+            seeded solver (Perseus' default seed 0) then gives the same policy on every
+            run, however loaded the machine: what an experiment needs.
     """
 
     solver: str = "perseus"
@@ -129,6 +133,7 @@ class PlanOptions:
     courtesy: bool = True
     shield: bool = True
     unmodelled: float = 0.0
+    max_iterations: int | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,6 +193,7 @@ def solve_cached(
     max_phases: int | None,
     cache: PolicyCache,
     progress: Callable[[str], None] | None = None,
+    max_iterations: int | None = None,
 ) -> tuple[AlphaVectorPolicy, dict[str, Any]]:
     """Solve a compiled model of ``scenario`` through the on-disk policy cache.
 
@@ -215,13 +221,16 @@ def solve_cached(
     }
     if r.get("unmodelled"):
         opts["unmodelled"] = r["unmodelled"]
+    if max_iterations is not None:  # only then in the key: the caches of time-limited solves stay valid
+        opts["max_iterations"] = int(max_iterations)
     key = cache_key("policy", scenario.content_hash, opts)
     hit = cache.load_policy(key)
     if hit is not None:
         pol, rep = hit
         if pol.n_states == compiled.pomdp.n_states:
             return pol, {**rep, "cached": True}
-    res = get_solver(solver).solve(compiled.pomdp, time_limit, precision, progress)
+    built = get_solver(solver) if max_iterations is None else get_solver(solver, max_iterations=int(max_iterations))
+    res = built.solve(compiled.pomdp, time_limit, precision, progress)
     pol = res.policy
     if not isinstance(pol, AlphaVectorPolicy):
         raise ModelError(f"solver {solver!r} did not give an alpha-vector policy")
@@ -257,6 +266,7 @@ def _solve(
             max_phases=options.max_phases,
             cache=cache,
             progress=None if quiet else printer,
+            max_iterations=options.max_iterations,
         )
     finally:
         printer.end()
@@ -491,14 +501,21 @@ class ReactiveController:
         agent_id: the NPC's seat.
         preset: the scripted preset (``scripted:polite``).
         tracker: run a goal tracker and log its posterior.
+        shield: put the social safety layer (:class:`npc_agent.shield.Shield`) below the
+            rule, as below every policy NPC (the arena's ``reactive+shield``): to compare
+            the rule and the policies under the same grid-level rules.
     """
 
     kind = "reactive"
 
-    def __init__(self, agent_id: str, preset: str = "scripted:polite", *, tracker: bool = True) -> None:
+    def __init__(
+        self, agent_id: str, preset: str = "scripted:polite", *, tracker: bool = True, shield: bool = False
+    ) -> None:
         self.agent_id = agent_id
         self.inner = make_scripted(preset, agent_id)
         self._use_tracker = tracker
+        self._use_shield = shield
+        self.shield: Any = None
         self._world: World | None = None
         self.tracker = None
         self.last_decision: dict[str, Any] | None = None
@@ -512,7 +529,13 @@ class ReactiveController:
                 from npc_agent.tracking import GoalTracker
 
                 self.tracker = GoalTracker(world, observer=self.agent_id)
+            if self._use_shield:
+                from npc_agent.shield import Shield
+
+                self.shield = Shield(world, self.agent_id)
         move = self.inner.act(world, rng)
+        if self.shield is not None:
+            move = self.shield.filter(move)
         if self.tracker is not None:
             self.tracker.observe(world)
             self.last_decision = {"tick": int(world.tick), "kind": "reactive", "goals": self.tracker.posterior()}

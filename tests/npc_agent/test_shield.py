@@ -123,3 +123,14 @@ def test_a_refused_step_in_someones_way_becomes_a_step_aside():
     assert aside in (Action.EAST, Action.WEST, Action.SOUTH)  # any free cell of the lobby
     world.step({"npc_0": aside, "player_0": Action.SOUTH})
     assert world.agent("player_0").cell == below  # the way is free
+
+
+def test_the_reactive_rule_with_the_shield_below_it_neither_bumps_nor_holds_the_door():
+    from npc_agent.arena import SHIELDED_REACTIVE
+    from npc_agent.arena_stats import summarize
+
+    kinds = ("reactive", SHIELDED_REACTIVE)
+    cfg = ArenaConfig(scenario="elevator", npcs=kinds, players="hesitant", episodes=20, seed=3)
+    c = summarize(run_arena(cfg, progress=False))["controllers"]
+    assert c["reactive"]["npc_bumps"]["mean"] > 0  # the rule as shipped walks in on a hesitant passenger
+    assert c[SHIELDED_REACTIVE]["npc_bumps"]["mean"] == 0 and c[SHIELDED_REACTIVE]["choke_ticks"]["mean"] == 0
