@@ -22,7 +22,8 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
   ``back`` is one step out of the doorway and not four.
 * A courtesy reflex while holding still (a chosen ``wait``, a finished step, or a
   step the social safety layer refused): if its standing cell stopped someone's
-  move on the last tick (the world's ``ticks_blocking`` counter went up), it steps
+  move on the last tick (the world's ``ticks_blocking`` counter went up), or is the
+  next step of a person walking toward their goal next to it, it steps
   to a free neighbouring cell that keeps its own abstract position. The models
   assume that a waiting NPC is not in anyone's way (``robot == outside`` never
   blocks the passenger); on the grid, standing in front of a door does, and this is
@@ -271,10 +272,32 @@ class MacroStep:
             off = self._off_paths()  # a wait or a finished step alike, once arrived
             if off != Action.STAY:
                 return off if allow is None else allow(off)
-            if blocked_someone:
+            if blocked_someone or self._in_the_way():
                 aside = self._step_aside()
                 return aside if allow is None else allow(aside)
         return move
+
+    def _in_the_way(self) -> bool:
+        """Whether the NPC stands on the next step of a person walking to their goal region.
+
+        A person walking (moved on the last tick) who stands next to the NPC, with the NPC's
+        cell closer to the person's goal than their own: they are about to be stopped by it.
+        Stepping aside now, not after the world counts the block, frees the way a tick sooner.
+        """
+        w = self.world
+        here = w.agents[self.me].cell
+        row = w.map.step_to[here]
+        for a in w.agents:
+            if a.index == self.me or w.roles[a.id] != "person" or a.reached or a.goal is None:
+                continue
+            if a.goal.kind != "region" or a.goal.target not in w.map.regions:
+                continue
+            if a.cell == a.prev_cell or a.still_ticks != 0 or a.cell not in row:
+                continue
+            field = w.map.distance_field(a.goal.target)
+            if field[here] < field[a.cell]:
+                return True
+        return False
 
     def _paths(self) -> set[int]:
         """The cells on a shortest path of any other agent still on its way to a region goal."""

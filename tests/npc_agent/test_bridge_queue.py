@@ -64,6 +64,7 @@ def test_without_the_arrival_rule_the_npc_blocks_the_bridges_end_for_a_tick(brid
     from npc_agent.grounding import MacroStep
 
     monkeypatch.setattr(MacroStep, "_off_paths", lambda self: Action.STAY)  # the grounding before the fix
+    monkeypatch.setattr(MacroStep, "_in_the_way", lambda self: False)  # ... and before the look-ahead reflex
     blocking = [play(bridge, bridge_plan, seed).metrics()["agents"]["npc_0"]["ticks_blocking"] for seed in range(8)]
     assert sum(b > 0 for b in blocking) >= 6, blocking
 

@@ -62,10 +62,18 @@ def test_npc_waits_while_passenger_exits(elevator_04, elevator_plans):
         assert world.metrics()["agents"]["npc_0"]["ticks_blocking"] == 0
 
 
-def test_memoryless_pomdp_npc_blocks_exiting_passengers_at_high_noise(elevator_04, elevator_plans):
+def test_memoryless_pomdp_npc_blocks_exiting_passengers_at_high_noise(elevator_04, npc_cache):
+    """The model's fault, seen without the layers below the policy (the shield and the courtesy
+    reflexes, which step a blocking NPC aside)."""
+    from dataclasses import replace
+
+    from npc_agent.controller import prepare
+    from tests.npc_agent.conftest import TEST_OPTIONS
+
+    bare = prepare("pomdp", elevator_04, replace(TEST_OPTIONS, shield=False, courtesy=False), cache=npc_cache)
     blocked = 0
     for seed in seeds_with(elevator_04.world, "exit", 4):
-        world = play(elevator_04.world, PolicyController(elevator_plans["pomdp"], "npc_0"), seed)
+        world = play(elevator_04.world, PolicyController(bare, "npc_0"), seed)
         blocked += world.metrics()["agents"]["npc_0"]["ticks_blocking"] > 0
     assert blocked >= 3
 
