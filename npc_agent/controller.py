@@ -387,7 +387,7 @@ class PolicyController:
         self.belief_vector = self._pomdp.initial.copy()
         self._last_action: int | None = None
         self._next = world.tick
-        self._macro = MacroStep(world, self.agent_id, courtesy=self.plan.options.courtesy)
+        self._macro = MacroStep(world, self.agent_id, courtesy=self.plan.options.courtesy, peek=self._peek)
         from npc_agent.shield import Shield
 
         self.shield = Shield(world, self.agent_id) if self.plan.options.shield else None
@@ -420,6 +420,19 @@ class PolicyController:
         if not r.zero_probability:
             return r.belief, "update"
         return r.belief, "resync" if r.resynced else "impossible"
+
+    def _peek(self) -> str | None:
+        """The grounded action the policy would take now, mid-step, from the belief updated with what
+        the NPC sees (noise drawn from a generator of its own: the world's is not touched); the belief
+        and the decision record are not changed. ``None`` before the first decision."""
+        if self._last_action is None or self._world is None:
+            return None
+        w = self._world
+        label = w.grounder.observe(w.agent(self.agent_id).index, np.random.default_rng([int(w.tick), 17]))
+        b, _ = self.update(self.belief_vector, self._last_action, label)
+        a, _ = self.choose(b)
+        rules = self.plan.rules
+        return self._actions[a] if rules is None else rules.ground(a, b, self._carried).action
 
     def choose(self, belief: np.ndarray) -> tuple[int, float]:
         """The policy's action and value at ``belief`` (for ``mdp``: at the conditioned belief)."""

@@ -19,7 +19,12 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
   the NPC's own abstract position has changed (a noiseless observation channel such
   as ``position``: ``outside -> doorway``) the action has had its one abstract effect
   and the NPC holds still for the rest of the step, as in the model, where one
-  ``back`` is one step out of the doorway and not four.
+  ``back`` is one step out of the doorway and not four — unless the controller's
+  ``peek`` (the policy asked now, from a belief updated with what the NPC sees at the
+  new position) chooses the same action again: then it goes on with it, a step early,
+  instead of standing in the doorway until the next decision while the door's timer
+  runs (its next decision resynchronises to where it got, if the model's step did not
+  allow that far).
 * A courtesy reflex while holding still (a chosen ``wait``, a finished step, or a
   step the social safety layer refused): if its standing cell stopped someone's
   move on the last tick (the world's ``ticks_blocking`` counter went up), or is the
@@ -220,11 +225,15 @@ class MacroStep:
         courtesy: step aside while holding still if standing in someone's way.
     """
 
-    def __init__(self, world: World, agent_id: str, *, courtesy: bool = True) -> None:
+    def __init__(
+        self, world: World, agent_id: str, *, courtesy: bool = True, peek: Callable[[], str | None] | None = None
+    ) -> None:
         self.world = world
         self.agent_id = agent_id
         self.me = world.agent(agent_id).index
         self.courtesy = courtesy
+        self.peek = peek
+        self.carried_on = 0  #: steps carried on past their abstract effect (``peek``)
         self.action: str | None = None
         self._start_sig: tuple[str, ...] = ()
         self._done = False
@@ -260,6 +269,12 @@ class MacroStep:
         self._blocked = blocked
         if not self._done and self._start_sig and self_signature(w, self.me) != self._start_sig:
             self._done = True
+            if self.peek is not None and self.action is not None and self.peek() == self.action:
+                # the policy, asked now, takes the same action from the new abstract position: go on with it
+                # instead of standing still for the rest of the step (its next decision sees where it got)
+                self._done = False
+                self._start_sig = self_signature(w, self.me)
+                self.carried_on += 1
         idle = self._done or self.action is None
         move = Action.STAY if idle else w.ground_action(self.agent_id, self.action)  # type: ignore[arg-type]
         if move != Action.STAY and was_blocked and self.action is not None:

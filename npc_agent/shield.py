@@ -7,7 +7,10 @@ the world sees it, which enforces two rules:
 1. **No bumping in.** The NPC never initiates a move into a cell a person occupies
    (at the start of the tick, even one the person is about to leave) or is about to
    enter: a cell next to a person who moved on the last tick (a walking person may
-   step into any of its neighbouring cells next). Such a move becomes ``STAY``.
+   step into any of its neighbouring cells next), or a next step toward their goal
+   region of a person who moved within the last :data:`ON_THE_WAY_TICKS` ticks (a slow
+   walker stands still between steps, and is still on the way). Such a move becomes
+   ``STAY``.
 2. **No holding a choke.** A *choke cell* is a passable cell whose only passable
    neighbours are two opposite ones (a doorway, a bridge's span: derived from the map
    by :func:`choke_cells`, or given). A person *waits to pass* a run of connected choke
@@ -98,14 +101,25 @@ def _waiting_at(world: World, run: frozenset[int], me: int) -> bool:
     return False
 
 
+#: A person who moved within this many ticks is still on their way (a slow walker stands between steps).
+ON_THE_WAY_TICKS = 3
+
+
 def _unsafe_cells(world: World, me: int) -> set[int]:
-    """Cells a person occupies or is about to enter (next to a person who moved last tick)."""
+    """Cells a person occupies or is about to enter: next to a person who moved last tick, and the
+    next steps toward their goal region of a person on their way (moved within :data:`ON_THE_WAY_TICKS`)."""
     step_to = world.map.step_to
     cells: set[int] = set()
     for p in _people(world, me):
         cells.add(p.cell)
         if p.cell != p.prev_cell and p.still_ticks == 0:
             cells.update(j for j in (step_to[p.cell][a] for a in _MOVES) if j >= 0)
+        g = p.goal
+        on_the_way = p.still_ticks < ON_THE_WAY_TICKS and not p.reached and g is not None and g.kind == "region"
+        if on_the_way and g.target in world.map.regions:
+            field = world.map.distance_field(g.target)
+            nxt = (step_to[p.cell][a] for a in _MOVES)
+            cells.update(j for j in nxt if j >= 0 and field[j] < field[p.cell])
     return cells
 
 

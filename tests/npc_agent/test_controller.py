@@ -191,3 +191,23 @@ def test_in_the_queue_a_wait_keeps_carrying_out_join_as_its_grounding_declares()
     world = play(sc.world, npc, 0, on_tick=watch)
     assert grounded[0] == "join" and set(grounded[1:]) == {"join"}  # every wait carried out as join
     assert world.outcome()["agents"]["npc_0"]["goal_reached"]  # it walked to the line and got served
+
+
+def test_an_npc_in_the_doorway_mid_step_walks_on_when_its_policy_says_so(elevator_04, elevator_plans):
+    """Reaching the doorway ends the move's abstract effect; asked then, the policy moves on, so the NPC
+    goes into the cabin in the same step instead of standing in the door until its next decision."""
+    door = next(iter(World(elevator_04.world, 0).map.regions["doorway"]))
+
+    def ticks_in_door(peek: bool) -> list[int]:
+        out = []
+        for seed in seeds_with(elevator_04.world, "exit", 6):
+            npc = PolicyController(elevator_plans["pogsmdp"], "npc_0")
+            if not peek:
+                npc._peek = lambda: None  # the step's rest stood still, as before
+            in_door: list[bool] = []
+            play(elevator_04.world, npc, seed, on_tick=lambda w, n, d=in_door: d.append(w.agent("npc_0").cell == door))
+            out.append(sum(in_door))
+        return out
+
+    assert max(ticks_in_door(True)) <= 1
+    assert max(ticks_in_door(False)) >= 3

@@ -134,3 +134,18 @@ def test_the_reactive_rule_with_the_shield_below_it_neither_bumps_nor_holds_the_
     c = summarize(run_arena(cfg, progress=False))["controllers"]
     assert c["reactive"]["npc_bumps"]["mean"] > 0  # the rule as shipped walks in on a hesitant passenger
     assert c[SHIELDED_REACTIVE]["npc_bumps"]["mean"] == 0 and c[SHIELDED_REACTIVE]["choke_ticks"]["mean"] == 0
+
+
+def test_a_slow_walker_standing_between_steps_is_still_on_the_way():
+    """A passenger who stepped into the doorway and stands still for a tick (a slow walker) is still
+    about to step out: the NPC may not take the cell in front of the door, the next step of their way."""
+    world, door, below = _lift_with_a_waiting_passenger()
+    world.step({"npc_0": Action.SOUTH})  # out of the doorway, in front of it
+    world.step({"npc_0": Action.EAST})  # ... and aside
+    world.step({"player_0": Action.SOUTH})  # the passenger steps into the doorway
+    world.step({})  # ... and stands there a tick, as a slow walker does
+    assert world.agent("player_0").cell == door and world.agent("player_0").still_ticks == 1
+    assert Shield(world, "npc_0").filter(Action.WEST) == Action.STAY
+    for _ in range(3):  # standing still long enough, they are not on their way any more
+        world.step({})
+    assert Shield(world, "npc_0").filter(Action.WEST) == Action.WEST
