@@ -119,6 +119,10 @@ class PlanOptions:
         unmodelled: weight of the unmodelled-delay component mixed into every person
             event's delay before compiling (:func:`planner.timing.delay_mixture.model_with_unmodelled`);
             0: the authored delays as they are.
+        max_iterations: stop the solver after this many stages (``None``: only the time
+            limit and the precision stop it). With a time limit that is never reached, a
+            seeded solver (Perseus' default seed 0) then gives the same policy on every
+            run, however loaded the machine: what an experiment needs.
     """
 
     solver: str = "perseus"
@@ -129,6 +133,7 @@ class PlanOptions:
     courtesy: bool = True
     shield: bool = True
     unmodelled: float = 0.0
+    max_iterations: int | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,6 +193,7 @@ def solve_cached(
     max_phases: int | None,
     cache: PolicyCache,
     progress: Callable[[str], None] | None = None,
+    max_iterations: int | None = None,
 ) -> tuple[AlphaVectorPolicy, dict[str, Any]]:
     """Solve a compiled model of ``scenario`` through the on-disk policy cache.
 
@@ -215,13 +221,16 @@ def solve_cached(
     }
     if r.get("unmodelled"):
         opts["unmodelled"] = r["unmodelled"]
+    if max_iterations is not None:  # only then in the key: the caches of time-limited solves stay valid
+        opts["max_iterations"] = int(max_iterations)
     key = cache_key("policy", scenario.content_hash, opts)
     hit = cache.load_policy(key)
     if hit is not None:
         pol, rep = hit
         if pol.n_states == compiled.pomdp.n_states:
             return pol, {**rep, "cached": True}
-    res = get_solver(solver).solve(compiled.pomdp, time_limit, precision, progress)
+    built = get_solver(solver) if max_iterations is None else get_solver(solver, max_iterations=int(max_iterations))
+    res = built.solve(compiled.pomdp, time_limit, precision, progress)
     pol = res.policy
     if not isinstance(pol, AlphaVectorPolicy):
         raise ModelError(f"solver {solver!r} did not give an alpha-vector policy")
@@ -257,6 +266,7 @@ def _solve(
             max_phases=options.max_phases,
             cache=cache,
             progress=None if quiet else printer,
+            max_iterations=options.max_iterations,
         )
     finally:
         printer.end()
@@ -387,7 +397,7 @@ class PolicyController:
             self.belief_vector, self.start = observed_belief(self.plan.compiled, world, self.agent_id)
         self._last_action: int | None = None
         self._next = world.tick
-        self._macro = MacroStep(world, self.agent_id, courtesy=self.plan.options.courtesy)
+        self._macro = MacroStep(world, self.agent_id, courtesy=self.plan.options.courtesy, peek=self._peek)
         from npc_agent.shield import Shield
 
         self.shield = Shield(world, self.agent_id) if self.plan.options.shield else None
@@ -420,6 +430,19 @@ class PolicyController:
         if not r.zero_probability:
             return r.belief, "update"
         return r.belief, "resync" if r.resynced else "impossible"
+
+    def _peek(self) -> str | None:
+        """The grounded action the policy would take now, mid-step, from the belief updated with what
+        the NPC sees (noise drawn from a generator of its own: the world's is not touched); the belief
+        and the decision record are not changed. ``None`` before the first decision."""
+        if self._last_action is None or self._world is None:
+            return None
+        w = self._world
+        label = w.grounder.observe(w.agent(self.agent_id).index, np.random.default_rng([int(w.tick), 17]))
+        b, _ = self.update(self.belief_vector, self._last_action, label)
+        a, _ = self.choose(b)
+        rules = self.plan.rules
+        return self._actions[a] if rules is None else rules.ground(a, b, self._carried).action
 
     def choose(self, belief: np.ndarray) -> tuple[int, float]:
         """The policy's action and value at ``belief`` (for ``mdp``: at the conditioned belief)."""
@@ -489,8 +512,7 @@ class PolicyController:
             self._macro.start(d["grounded"])
         if self.tracker is not None and self.last_decision is not None:
             self.last_decision["goals"] = self.tracker.posterior()
-        move = self._macro.tick()
-        return move if self.shield is None else self.shield.filter(move)
+        return self._macro.tick(None if self.shield is None else self.shield.filter)
 
     def belief(self) -> dict[str, Any] | None:
         """The last decision (for the session log's per-tick ``beliefs``)."""
@@ -504,14 +526,21 @@ class ReactiveController:
         agent_id: the NPC's seat.
         preset: the scripted preset (``scripted:polite``).
         tracker: run a goal tracker and log its posterior.
+        shield: put the social safety layer (:class:`npc_agent.shield.Shield`) below the
+            rule, as below every policy NPC (the arena's ``reactive+shield``): to compare
+            the rule and the policies under the same grid-level rules.
     """
 
     kind = "reactive"
 
-    def __init__(self, agent_id: str, preset: str = "scripted:polite", *, tracker: bool = True) -> None:
+    def __init__(
+        self, agent_id: str, preset: str = "scripted:polite", *, tracker: bool = True, shield: bool = False
+    ) -> None:
         self.agent_id = agent_id
         self.inner = make_scripted(preset, agent_id)
         self._use_tracker = tracker
+        self._use_shield = shield
+        self.shield: Any = None
         self._world: World | None = None
         self.tracker = None
         self.last_decision: dict[str, Any] | None = None
@@ -525,7 +554,13 @@ class ReactiveController:
                 from npc_agent.tracking import GoalTracker
 
                 self.tracker = GoalTracker(world, observer=self.agent_id)
+            if self._use_shield:
+                from npc_agent.shield import Shield
+
+                self.shield = Shield(world, self.agent_id)
         move = self.inner.act(world, rng)
+        if self.shield is not None:
+            move = self.shield.filter(move)
         if self.tracker is not None:
             self.tracker.observe(world)
             self.last_decision = {"tick": int(world.tick), "kind": "reactive", "goals": self.tracker.posterior()}

@@ -19,9 +19,16 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
   the NPC's own abstract position has changed (a noiseless observation channel such
   as ``position``: ``outside -> doorway``) the action has had its one abstract effect
   and the NPC holds still for the rest of the step, as in the model, where one
-  ``back`` is one step out of the doorway and not four.
-* A courtesy reflex while holding still: if its standing cell stopped someone's
-  move on the last tick (the world's ``ticks_blocking`` counter went up), it steps
+  ``back`` is one step out of the doorway and not four — unless the controller's
+  ``peek`` (the policy asked now, from a belief updated with what the NPC sees at the
+  new position) chooses the same action again: then it goes on with it, a step early,
+  instead of standing in the doorway until the next decision while the door's timer
+  runs (its next decision resynchronises to where it got, if the model's step did not
+  allow that far).
+* A courtesy reflex while holding still (a chosen ``wait``, a finished step, or a
+  step the social safety layer refused): if its standing cell stopped someone's
+  move on the last tick (the world's ``ticks_blocking`` counter went up), or is the
+  next step of a person walking toward their goal next to it, it steps
   to a free neighbouring cell that keeps its own abstract position. The models
   assume that a waiting NPC is not in anyone's way (``robot == outside`` never
   blocks the passenger); on the grid, standing in front of a door does, and this is
@@ -218,11 +225,15 @@ class MacroStep:
         courtesy: step aside while holding still if standing in someone's way.
     """
 
-    def __init__(self, world: World, agent_id: str, *, courtesy: bool = True) -> None:
+    def __init__(
+        self, world: World, agent_id: str, *, courtesy: bool = True, peek: Callable[[], str | None] | None = None
+    ) -> None:
         self.world = world
         self.agent_id = agent_id
         self.me = world.agent(agent_id).index
         self.courtesy = courtesy
+        self.peek = peek
+        self.carried_on = 0  #: steps carried on past their abstract effect (``peek``)
         self.action: str | None = None
         self._start_sig: tuple[str, ...] = ()
         self._done = False
@@ -235,8 +246,16 @@ class MacroStep:
         self._start_sig = self_signature(self.world, self.me)
         self._done = False
 
-    def tick(self) -> Action:
+    def tick(self, allow: Callable[[Action], Action] | None = None) -> Action:
         """The grid move for this tick.
+
+        Args:
+            allow: a filter of grid moves below the policy (the social safety layer,
+                :meth:`npc_agent.shield.Shield.filter`): it returns the move itself or the
+                move the NPC may make instead. A move it turns into ``STAY`` is a refused
+                step, and the courtesy reflexes then apply as they do to a chosen ``STAY``
+                (the NPC that may not walk on does not stand in the way it came to wait
+                in); every reflex's move goes through ``allow`` too.
 
         Raises:
             game_server.world.WorldError: if the scenario does not ground the action.
@@ -250,19 +269,50 @@ class MacroStep:
         self._blocked = blocked
         if not self._done and self._start_sig and self_signature(w, self.me) != self._start_sig:
             self._done = True
+            if self.peek is not None and self.action is not None and self.peek() == self.action:
+                # the policy, asked now, takes the same action from the new abstract position: go on with it
+                # instead of standing still for the rest of the step (its next decision sees where it got)
+                self._done = False
+                self._start_sig = self_signature(w, self.me)
+                self.carried_on += 1
         idle = self._done or self.action is None
         move = Action.STAY if idle else w.ground_action(self.agent_id, self.action)  # type: ignore[arg-type]
         if move != Action.STAY and was_blocked and self.action is not None:
             g = w.spec.grounding.actions.get(self.action)
             if g is not None and g.kind == "toward":  # someone stands in the way: walk around them
                 move = self._detour(g.region)
+        if allow is not None:
+            move = allow(move)
         if move == Action.STAY and self.courtesy:
             off = self._off_paths()  # a wait or a finished step alike, once arrived
             if off != Action.STAY:
-                return off
-            if blocked_someone:
-                return self._step_aside()
+                return off if allow is None else allow(off)
+            if blocked_someone or self._in_the_way():
+                aside = self._step_aside()
+                return aside if allow is None else allow(aside)
         return move
+
+    def _in_the_way(self) -> bool:
+        """Whether the NPC stands on the next step of a person walking to their goal region.
+
+        A person walking (moved on the last tick) who stands next to the NPC, with the NPC's
+        cell closer to the person's goal than their own: they are about to be stopped by it.
+        Stepping aside now, not after the world counts the block, frees the way a tick sooner.
+        """
+        w = self.world
+        here = w.agents[self.me].cell
+        row = w.map.step_to[here]
+        for a in w.agents:
+            if a.index == self.me or w.roles[a.id] != "person" or a.reached or a.goal is None:
+                continue
+            if a.goal.kind != "region" or a.goal.target not in w.map.regions:
+                continue
+            if a.cell == a.prev_cell or a.still_ticks != 0 or a.cell not in row:
+                continue
+            field = w.map.distance_field(a.goal.target)
+            if field[here] < field[a.cell]:
+                return True
+        return False
 
     def _paths(self) -> set[int]:
         """The cells on a shortest path of any other agent still on its way to a region goal."""

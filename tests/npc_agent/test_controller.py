@@ -62,10 +62,18 @@ def test_npc_waits_while_passenger_exits(elevator_04, elevator_plans):
         assert world.metrics()["agents"]["npc_0"]["ticks_blocking"] == 0
 
 
-def test_memoryless_pomdp_npc_blocks_exiting_passengers_at_high_noise(elevator_04, elevator_plans):
+def test_memoryless_pomdp_npc_blocks_exiting_passengers_at_high_noise(elevator_04, npc_cache):
+    """The model's fault, seen without the layers below the policy (the shield and the courtesy
+    reflexes, which step a blocking NPC aside)."""
+    from dataclasses import replace
+
+    from npc_agent.controller import prepare
+    from tests.npc_agent.conftest import TEST_OPTIONS
+
+    bare = prepare("pomdp", elevator_04, replace(TEST_OPTIONS, shield=False, courtesy=False), cache=npc_cache)
     blocked = 0
     for seed in seeds_with(elevator_04.world, "exit", 4):
-        world = play(elevator_04.world, PolicyController(elevator_plans["pomdp"], "npc_0"), seed)
+        world = play(elevator_04.world, PolicyController(bare, "npc_0"), seed)
         blocked += world.metrics()["agents"]["npc_0"]["ticks_blocking"] > 0
     assert blocked >= 3
 
@@ -183,3 +191,23 @@ def test_in_the_queue_a_wait_keeps_carrying_out_join_as_its_grounding_declares()
     world = play(sc.world, npc, 0, on_tick=watch)
     assert grounded[0] == "join" and set(grounded[1:]) == {"join"}  # every wait carried out as join
     assert world.outcome()["agents"]["npc_0"]["goal_reached"]  # it walked to the line and got served
+
+
+def test_an_npc_in_the_doorway_mid_step_walks_on_when_its_policy_says_so(elevator_04, elevator_plans):
+    """Reaching the doorway ends the move's abstract effect; asked then, the policy moves on, so the NPC
+    goes into the cabin in the same step instead of standing in the door until its next decision."""
+    door = next(iter(World(elevator_04.world, 0).map.regions["doorway"]))
+
+    def ticks_in_door(peek: bool) -> list[int]:
+        out = []
+        for seed in seeds_with(elevator_04.world, "exit", 6):
+            npc = PolicyController(elevator_plans["pogsmdp"], "npc_0")
+            if not peek:
+                npc._peek = lambda: None  # the step's rest stood still, as before
+            in_door: list[bool] = []
+            play(elevator_04.world, npc, seed, on_tick=lambda w, n, d=in_door: d.append(w.agent("npc_0").cell == door))
+            out.append(sum(in_door))
+        return out
+
+    assert max(ticks_in_door(True)) <= 1
+    assert max(ticks_in_door(False)) >= 3
