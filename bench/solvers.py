@@ -303,6 +303,38 @@ def run_peer_budgets(peer: str, path: Path, budgets: tuple[float, ...]) -> list[
     return cells
 
 
+def run_process(path: Path, limit: float) -> dict:
+    """Run ``comity solve PATH --time-limit LIMIT --json`` as a user would; its JSON plus ``wall``.
+
+    ``wall`` is the wall-clock time of the whole process (interpreter start to exit),
+    measured from here; ``start_seconds``/``first_backup_seconds`` are the process's own
+    wall-clock readings since its start, ``start_cpu_seconds`` its CPU time at the solve.
+    """
+    exe = Path(sys.executable).with_name("comity")
+    cmd = [str(exe), "solve", str(path), "--time-limit", f"{limit:g}", "--json", "--quiet"]
+    t0 = time.monotonic()
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=20 * limit + 120)
+    wall = time.monotonic() - t0
+    try:
+        out = json.loads(proc.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        out = {"error": (proc.stderr.strip().splitlines() or ["no output"])[-1]}
+    out["wall"] = wall
+    return out
+
+
+def _process_row(mname: str, limit: float, r: dict) -> str:
+    if "error" in r:
+        return f"{mname:<10} {limit:>6g}  error: {r['error']}"
+    fb = r.get("first_backup_seconds")
+    ok = "ok" if r["wall"] <= 1.1 * limit else "OVER"
+    return (
+        f"{mname:<10} {limit:>6g} {r['start_seconds']:>10.3f} {r['start_cpu_seconds']:>10.3f} "
+        f"{'-' if fb is None else f'{fb:.3f}':>13} {r['wall']:>9.2f} {r['wall'] / limit:>8.2f}  {ok}"
+        f"  {_fmt(r['value_lower'], r['value_upper'])}"
+    )
+
+
 def _load() -> str:
     one, five, _ = os.getloadavg()
     return f"load {one:.2f} (1 min) {five:.2f} (5 min) on {os.cpu_count()} cores"
@@ -328,6 +360,13 @@ def main(argv: list[str] | None = None) -> int:
         "--models-dir",
         metavar="DIR",
         help="a folder with benchmarks/ and seed/ model files (default: the repository's models/)",
+    )
+    p.add_argument(
+        "--process",
+        nargs="*",
+        type=float,
+        metavar="T",
+        help="also run the whole 'comity solve --time-limit T' process per model and T (default: 1)",
     )
     p.add_argument("--peer-worker", nargs=3, metavar=("PEER", "MODEL", "BUDGET"), help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -361,6 +400,8 @@ def main(argv: list[str] | None = None) -> int:
     print(head)
     print("-" * len(head))
     checks: list[str] = []
+    process_rows: list[str] = []
+    process_limits = (1.0,) if args.process is None or args.process == [] else tuple(args.process)
     histories: dict[tuple[str, str], list] = {}
     ratios: list[str] = []
     for mname, rel in models:
@@ -387,10 +428,19 @@ def main(argv: list[str] | None = None) -> int:
                     lo, ref = _at(ours, b)[0], _at(hist, b)[0]
                     cols.append("-" if lo is None or ref is None else f"{100 * (lo - ref) / max(abs(ref), 1e-9):+.1f}%")
                 ratios.append(f"{mname:<10} " + "".join(f"{c:>12}" for c in cols))
+        if "sarsop" in (args.solvers or OURS):
+            for limit in process_limits:
+                process_rows.append(_process_row(mname, limit, run_process(path, limit)))
         for peer in peers:
             cells = run_peer(peer, path, budgets)
             print(f"{mname:<10} {peer:<16}" + "".join(f"{c:>22}" for c in cells), flush=True)
         print(f"{'':<10} ({_load()})", flush=True)
+    if process_rows:
+        print("\nthe whole 'comity solve MODEL --time-limit T --json' process (wall-clock seconds, as a user waits):")
+        print("start: process start to the solver's call (imports, parse), its CPU time beside it; first backup:")
+        print("process start to sarsop's first backup; OVER: the process took more than 1.1 T")
+        print(f"{'model':<10} {'T':>6} {'start':>10} {'start CPU':>10} {'first backup':>13} {'process':>9} {'/ T':>8}")
+        print("\n".join(process_rows))
     if ratios:
         print("\nComity sarsop's lower bound against the C++ SARSOP's, (ours - theirs) / |theirs|:")
         print(f"{'model':<10} " + "".join(f"{f'{b:g} s':>12}" for b in budgets))

@@ -12,7 +12,7 @@ import os
 import sys
 from types import ModuleType
 
-from comity import __version__
+import comity
 
 # None of the imports above loads numpy. BLAS threads cost more than they give on
 # the small dense products the solvers and belief filters make (measured ~10x slower
@@ -72,6 +72,15 @@ def _chosen(argv: list[str]) -> str | None:
     return None
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: print ``comity VERSION`` and exit (the version is read only then)."""
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, namespace: object, values: object, option: object = None
+    ) -> None:
+        parser.exit(message=f"comity {comity.__version__}\n")
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The argument parser of ``comity``.
 
@@ -86,7 +95,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         prog="comity",
         description="Comity: plan, verify and run socially acceptable NPCs (POGSMDP -> POMDP).",
     )
-    parser.add_argument("--version", action="version", version=f"comity {__version__}")
+    parser.add_argument("--version", action=_VersionAction, nargs=0, help="show the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS if only is None else (only,):
         mod = _load(name)
@@ -103,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["--version"]:
-        print(f"comity {__version__}")
+        print(f"comity {comity.__version__}")
         return 0
     try:
         parser = build_parser(_chosen(argv))

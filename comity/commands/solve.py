@@ -73,8 +73,10 @@ def _process_seconds() -> float:
 
 
 #: Share of ``--time-limit`` kept back for what follows the solve (pruning, the policy
-#: file, the summary).
+#: file, the summary), and seconds kept back for the interpreter's exit (it frees
+#: numpy's and scipy's modules: about 0.06 s measured here).
 _RESERVE = 0.03
+_EXIT_SECONDS = 0.06
 
 
 def run(args: argparse.Namespace) -> int:
@@ -109,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
             print(msg, file=sys.stderr, flush=True)
 
     # --time-limit counts from the process start: start-up and parsing come out of it.
-    budget = max(0.01 * args.time_limit, args.time_limit * (1.0 - _RESERVE) - _process_seconds())
+    start, start_cpu = _process_seconds(), time.process_time()
+    budget = max(0.01 * args.time_limit, args.time_limit * (1.0 - _RESERVE) - _EXIT_SECONDS - start)
     try:
         result = solver.solve(model, time_limit=budget, precision=args.precision, progress=progress)
     except PlannerError as e:
@@ -135,6 +138,9 @@ def run(args: argparse.Namespace) -> int:
         "converged": result.converged,
         "alpha_vectors": len(result.policy),
         "policy_out": args.policy_out,
+        "start_seconds": round(start, 3),
+        "start_cpu_seconds": round(start_cpu, 3),
+        "first_backup_seconds": None if result.setup_seconds is None else round(start + result.setup_seconds, 3),
     }
     if args.json:
         print(json.dumps(out))

@@ -71,6 +71,8 @@ class SolveResult:
         iterations: solver iterations (backups, sweeps, trials — solver-specific).
         converged: whether ``precision`` was reached before ``time_limit``.
         history: ``(seconds, lower, upper)`` samples for anytime plots.
+        setup_seconds: seconds from the call to the first backup (model preparation
+            and start-up bounds), where the solver records it, else ``None``.
     """
 
     policy: Policy
@@ -81,6 +83,7 @@ class SolveResult:
     iterations: int = 0
     converged: bool = False
     history: list[tuple[float, float, float | None]] = field(default_factory=list)
+    setup_seconds: float | None = None
 
 
 class Solver(Protocol):

@@ -111,11 +111,25 @@ class IncrementalPruningSolver:
         seed: seed for the sample beliefs.
         warm_start: the fraction of the time limit (at most 2 s) given to Perseus for
             the starting lower bound; 0 starts from the blind policies.
+        warm_iterations: if given, the warm start runs Perseus for this many stages (or
+            until it converges) within ``warm_start`` of the time limit, without the 2 s
+            cap, so that the start, and so the run, does not depend on the machine's
+            speed.
+        max_iterations: stop after this many exact backups (``None``: no limit).
     """
 
     name = "ip"
 
-    def __init__(self, grid_size: int = 200, seed: int = 0, warm_start: float = 0.1) -> None:
+    def __init__(
+        self,
+        grid_size: int = 200,
+        seed: int = 0,
+        warm_start: float = 0.1,
+        warm_iterations: int | None = None,
+        max_iterations: int | None = None,
+    ) -> None:
+        self.warm_iterations = warm_iterations
+        self.max_iterations = max_iterations
         self.grid_size = grid_size
         self.seed = seed
         self.warm_start = warm_start
@@ -151,8 +165,11 @@ class IncrementalPruningSolver:
         if self.warm_start > 0:
             from planner.solvers.pbvi import PerseusSolver
 
-            warm = PerseusSolver(seed=self.seed, n_beliefs=300).solve(
-                pomdp, time_limit=min(2.0, self.warm_start * time_limit), precision=precision
+            warm_time = self.warm_start * time_limit
+            if self.warm_iterations is None:
+                warm_time = min(2.0, warm_time)
+            warm = PerseusSolver(seed=self.seed, n_beliefs=300, max_iterations=self.warm_iterations).solve(
+                pomdp, time_limit=warm_time, precision=precision
             )
             wp = warm.policy
             if not isinstance(wp, AlphaVectorPolicy):
@@ -170,6 +187,8 @@ class IncrementalPruningSolver:
         converged = False
         last = t0
         while time.perf_counter() < deadline:
+            if self.max_iterations is not None and it >= self.max_iterations:
+                break
             try:
                 HV, HA = self._backup(prep, M, V, grid, deadline)
                 newV, newA = prune(np.vstack([HV, V]), np.concatenate([HA, Va]), grid, deadline=deadline)

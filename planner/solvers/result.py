@@ -23,6 +23,7 @@ def finish(
     count: str,
     detail: str,
     record: bool = True,
+    setup_seconds: float | None = None,
 ) -> SolveResult:
     """Close a run that started at ``t0``: append ``(seconds, lower, upper)`` to ``history``.
 
@@ -44,6 +45,7 @@ def finish(
         detail: the rest of the report, e.g. ``"lower 1.5, vectors 8"``.
         record: whether to append the final record (``False`` for a solver whose
             history already ends with its last iteration's bounds).
+        setup_seconds: seconds from ``t0`` to the first backup, if the solver measured it.
 
     Returns:
         The result, with ``seconds`` measured from ``t0``.
@@ -63,4 +65,5 @@ def finish(
         iterations=iterations,
         converged=converged,
         history=history,
+        setup_seconds=setup_seconds,
     )

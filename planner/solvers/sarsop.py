@@ -195,11 +195,10 @@ class SARSOPSolver:
         history.append((time.perf_counter() - t0, lower.value(b0), upper.value(b0)))
         rng = np.random.default_rng(self.seed)
         points = _BeliefSet(prep.S)
-        if self.stage_share > 0:
-            points.add(sample_beliefs(prep, self.n_sample, rng, deadline=t0 + min(0.05 * time_limit, 0.5)))
-        else:
-            points.add(b0[None, :])
-        vals = lower.values(points.csr())
+        points.add(b0[None, :])
+        # The random-walk sample is drawn at the first round of stages, which are the only
+        # ones to use it: the first trial starts as soon as the start-up bounds exist.
+        sampled = self.stage_share <= 0
         since_stages = time.perf_counter()
         stages = 0
         kind_time = np.zeros(len(self.gap_fraction))
@@ -207,6 +206,7 @@ class SARSOPSolver:
         lo, hi = lower.value(b0), upper.value(b0)
         history.append((time.perf_counter() - t0, lo, hi))
         trials = backups = 0
+        setup = time.perf_counter() - t0
         last_report = t0
         converged = hi - lo < precision
         while not converged and time.perf_counter() - t0 < time_limit:
@@ -261,6 +261,11 @@ class SARSOPSolver:
                 # backups, for as long as the trials since the last stages took (scaled by
                 # stage_share), or until they no longer improve any of these beliefs.
                 budget = (now - since_stages) * self.stage_share / (1.0 - self.stage_share)
+                if not sampled:
+                    sampled = True
+                    walk_end = min(t0 + time_limit, now + min(0.05 * time_limit, 0.5))
+                    points.add(sample_beliefs(prep, self.n_sample, rng, deadline=walk_end))
+                    now = time.perf_counter()
                 Bs = points.csr()
                 vals = lower.values(Bs)
                 while True:
@@ -303,6 +308,7 @@ class SARSOPSolver:
             progress,
             count=f"{trials} trials",
             detail=f"lower {lo:.6g}, upper {hi:.6g}, vectors {len(lower)}, points {upper.n_points}",
+            setup_seconds=setup,
         )
 
     def _backup_corners(self, prep: Prepared, lower: AlphaSet, upper: Sawtooth) -> None:

@@ -88,7 +88,9 @@ def test_bad_solver_option_is_a_planner_error():
 
 # ---------------------------------------------------------------- reference values
 def test_incremental_pruning_solves_tiger_to_19_37():
-    r = get_solver("ip").solve(tiger(), time_limit=LONG, precision=1e-2)
+    # The warm start runs to Perseus' convergence (seeded, capped in stages, not seconds),
+    # so the run is the same on a loaded machine: 14 exact backups.
+    r = get_solver("ip", warm_iterations=300, max_iterations=40).solve(tiger(), time_limit=LONG, precision=1e-2)
     assert r.converged
     assert r.value_lower == pytest.approx(19.37, abs=0.01)
     assert r.value_lower <= r.value_upper < r.value_lower + 1e-2
