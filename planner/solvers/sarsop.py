@@ -195,10 +195,11 @@ class SARSOPSolver:
         history.append((time.perf_counter() - t0, lower.value(b0), upper.value(b0)))
         rng = np.random.default_rng(self.seed)
         points = _BeliefSet(prep.S)
-        points.add(b0[None, :])
-        # The random-walk sample is drawn at the first round of stages, which are the only
-        # ones to use it: the first trial starts as soon as the start-up bounds exist.
-        sampled = self.stage_share <= 0
+        if self.stage_share > 0:
+            points.add(sample_beliefs(prep, self.n_sample, rng, deadline=t0 + min(0.05 * time_limit, 0.5)))
+        else:
+            points.add(b0[None, :])
+        vals = lower.values(points.csr())
         since_stages = time.perf_counter()
         stages = 0
         kind_time = np.zeros(len(self.gap_fraction))
@@ -261,11 +262,6 @@ class SARSOPSolver:
                 # backups, for as long as the trials since the last stages took (scaled by
                 # stage_share), or until they no longer improve any of these beliefs.
                 budget = (now - since_stages) * self.stage_share / (1.0 - self.stage_share)
-                if not sampled:
-                    sampled = True
-                    walk_end = min(t0 + time_limit, now + min(0.05 * time_limit, 0.5))
-                    points.add(sample_beliefs(prep, self.n_sample, rng, deadline=walk_end))
-                    now = time.perf_counter()
                 Bs = points.csr()
                 vals = lower.values(Bs)
                 while True:
