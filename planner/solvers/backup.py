@@ -36,10 +36,19 @@ class AlphaSet:
 
     Unused columns hold :data:`PAD`, so ``beliefs @ GT`` can be maximised over all
     columns without slicing (slicing would copy the array on every product).
+
+    The set is also a policy graph: ``kids[k, o]`` is the column of the vector that
+    vector ``k`` was backed up from for observation ``o`` (``-1``: none, for a vector
+    such as a blind policy's that is its own successor). Dropping vectors
+    (:meth:`keep`, :meth:`prune`) always keeps every successor of a kept vector, so
+    that the greedy policy of the set earns at least ``max_k alpha_k . b`` from every
+    belief ``b``: a vector whose successor is gone is still a lower bound of the
+    optimal value, but no longer of what the policy that acts on the set earns
+    (Perseus without this claimed 20.7 on RockSample(4,4) while its policy earned 11.5).
     """
 
-    def __init__(self, alphas: np.ndarray, actions: np.ndarray) -> None:
-        """Start from ``alphas`` ``(K, S)`` with their ``actions`` ``(K,)``."""
+    def __init__(self, alphas: np.ndarray, actions: np.ndarray, kids: np.ndarray | None = None) -> None:
+        """Start from ``alphas`` ``(K, S)`` with their ``actions`` ``(K,)`` and ``kids`` ``(K, Z)`` (none: ``-1``)."""
         alphas = np.atleast_2d(np.asarray(alphas, dtype=np.float64))
         K, S = alphas.shape
         cap = max(64, 2 * K)
@@ -48,7 +57,30 @@ class AlphaSet:
         self.GT[:, :K] = alphas.T
         self.actions = np.zeros(cap, dtype=np.int64)
         self.actions[:K] = actions
+        width = 1 if kids is None else max(1, np.shape(kids)[1])
+        self.kids = np.full((cap, width), -1, dtype=np.int64)
+        if kids is not None:
+            self.kids[:K, : np.shape(kids)[1]] = kids
         self.K = K
+
+    def copy(self) -> AlphaSet:
+        """An independent copy (same vectors, actions and successors)."""
+        return AlphaSet(self.GT[:, : self.K].T, self.actions[: self.K], self.kids[: self.K])
+
+    def _grow(self, need: int, width: int) -> None:
+        """Make room for ``need`` columns and successor rows ``width`` wide."""
+        cap = self.GT.shape[1]
+        if need > cap:
+            cap = max(2 * self.K, need)
+            GT = np.full((self.S, cap), PAD)
+            GT[:, : self.K] = self.GT[:, : self.K]
+            acts = np.zeros(cap, dtype=np.int64)
+            acts[: self.K] = self.actions[: self.K]
+            self.GT, self.actions = GT, acts
+        if cap > self.kids.shape[0] or width > self.kids.shape[1]:
+            kids = np.full((cap, max(width, self.kids.shape[1])), -1, dtype=np.int64)
+            kids[: self.K, : self.kids.shape[1]] = self.kids[: self.K]
+            self.kids = kids
 
     @classmethod
     def blind(cls, pomdp: POMDP, deadline: float = math.inf) -> AlphaSet:
@@ -71,45 +103,57 @@ class AlphaSet:
     def __len__(self) -> int:
         return self.K
 
-    def add(self, alpha: np.ndarray, action: int) -> int:
-        """Append one vector; returns its column."""
-        if self.GT.shape[1] == self.K:
-            cap = 2 * self.K
-            GT = np.full((self.S, cap), PAD)
-            GT[:, : self.K] = self.GT
-            acts = np.zeros(cap, dtype=np.int64)
-            acts[: self.K] = self.actions
-            self.GT, self.actions = GT, acts
+    def add(self, alpha: np.ndarray, action: int, kids: np.ndarray | None = None) -> int:
+        """Append one vector backed up from the columns ``kids`` ``(Z,)``; returns its column."""
+        width = 1 if kids is None else len(kids)
+        self._grow(self.K + 1, width)
         self.GT[:, self.K] = alpha
         self.actions[self.K] = action
+        self.kids[self.K] = -1
+        if kids is not None:
+            self.kids[self.K, :width] = kids
         self.K += 1
         return self.K - 1
 
-    def add_many(self, alphas: np.ndarray, actions: np.ndarray) -> None:
-        """Append vectors ``(n, S)`` with their actions."""
+    def add_many(self, alphas: np.ndarray, actions: np.ndarray, kids: np.ndarray | None = None) -> None:
+        """Append vectors ``(n, S)`` with their actions and successor columns ``(n, Z)``."""
         alphas = np.atleast_2d(alphas)
         n = alphas.shape[0]
-        if self.K + n > self.GT.shape[1]:
-            cap = max(2 * self.K, self.K + n)
-            GT = np.full((self.S, cap), PAD)
-            GT[:, : self.K] = self.GT[:, : self.K]
-            acts = np.zeros(cap, dtype=np.int64)
-            acts[: self.K] = self.actions[: self.K]
-            self.GT, self.actions = GT, acts
+        width = 1 if kids is None else np.shape(kids)[1]
+        self._grow(self.K + n, width)
         self.GT[:, self.K : self.K + n] = alphas.T
         self.actions[self.K : self.K + n] = actions
+        self.kids[self.K : self.K + n] = -1
+        if kids is not None:
+            self.kids[self.K : self.K + n, :width] = kids
         self.K += n
 
+    def closure(self, columns: np.ndarray) -> np.ndarray:
+        """``columns`` and every successor of theirs, transitively, sorted."""
+        mark = np.zeros(self.K, dtype=bool)
+        front = np.unique(np.asarray(columns, dtype=np.int64))
+        while front.size:
+            mark[front] = True
+            nxt = self.kids[front].ravel()
+            nxt = np.unique(nxt[nxt >= 0])
+            front = nxt[~mark[nxt]]
+        return np.flatnonzero(mark)
+
     def keep(self, columns: np.ndarray) -> None:
-        """Keep only the given columns (in their order), dropping the others."""
-        columns = np.asarray(columns, dtype=np.int64)
+        """Keep the given columns and their successors (:meth:`closure`), dropping the others."""
+        columns = self.closure(columns)
         n = columns.size
         cap = max(64, 2 * n)
         GT = np.full((self.S, cap), PAD)
         GT[:, :n] = self.GT[:, columns]
         acts = np.zeros(cap, dtype=np.int64)
         acts[:n] = self.actions[columns]
-        self.GT, self.actions, self.K = GT, acts, n
+        where = np.full(self.K, -1, dtype=np.int64)
+        where[columns] = np.arange(n)
+        kids = np.full((cap, self.kids.shape[1]), -1, dtype=np.int64)
+        old = self.kids[columns]
+        kids[:n] = np.where(old >= 0, where[np.maximum(old, 0)], -1)
+        self.GT, self.actions, self.kids, self.K = GT, acts, kids, n
 
     def values(self, beliefs: np.ndarray | sp.csr_array) -> np.ndarray:
         """``max_k alpha_k . b`` for each row of ``beliefs`` ``(N, S)``."""
@@ -125,7 +169,10 @@ class AlphaSet:
         return _rowmax(beliefs, self.GT)[1]
 
     def prune(self, beliefs: np.ndarray | sp.csr_array) -> None:
-        """Keep only vectors that are the best at one of ``beliefs`` (at least one vector stays)."""
+        """Keep only vectors that are the best at one of ``beliefs``, and their successors.
+
+        At least one vector stays.
+        """
         cols = np.unique(self.best_columns(beliefs))
         cols = cols[cols < self.K]
         if cols.size:
@@ -161,8 +208,9 @@ def backup_points(
         lower: the current vectors.
 
     Returns:
-        ``(alphas, actions, values)``: ``(N, S)`` new vectors, ``(N,)`` their actions and
-        ``(N,)`` the backed-up values ``alpha_n . b_n``.
+        ``(alphas, actions, values, kids)``: ``(N, S)`` new vectors, ``(N,)`` their
+        actions, ``(N,)`` the backed-up values ``alpha_n . b_n`` and ``(N, Z)`` the
+        columns of ``lower`` each was built from, per observation.
     """
     B = sp.csr_array(beliefs)
     N = B.shape[0]
@@ -187,4 +235,5 @@ def backup_points(
             G = lower.GT[:, kstar[a, sel]]  # (S, n, Z)
             v = np.einsum("snz,sz->sn", G, prep.Od[a])  # (S, n)
             alphas[sel] = (prep.R[a][:, None] + g * (prep.T[a] @ v)).T
-    return alphas, best, values
+    kids = kstar[best, np.arange(N)]  # (N, Z)
+    return alphas, best, values, kids

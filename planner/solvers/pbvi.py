@@ -135,36 +135,34 @@ def perseus_stage(
     Returns:
         ``(vectors, values, complete)``: the next vector set, its values at ``Bs`` (never
         below ``vals``) and whether every point was improved or kept (if time ran out
-        first, the new vectors are added to the old ones).
+        first, the new vectors are added to the old ones). The next set keeps the old
+        vectors that its new ones were backed up from (see
+        :class:`~planner.solvers.backup.AlphaSet`), so its greedy policy earns its values.
     """
     N = Bs.shape[0]
-    new: AlphaSet | None = None
+    work = lower.copy()  # the new vectors go after the old ones, whose columns they name
+    chosen: list[np.ndarray] = []
     new_vals = np.full(N, -np.inf)
     todo = np.arange(N)
     while todo.size and time.perf_counter() < deadline:
         k = max(1, int(batch * todo.size))
         pick = rng.choice(todo, size=k, replace=False)
-        alphas, acts, bvals = backup_points(prep, Bs[pick], lower)
+        alphas, acts, bvals, kids = backup_points(prep, Bs[pick], lower)
         good = bvals >= vals[pick] - 1e-12
-        add_a, add_k = alphas[good], acts[good]
+        start = work.K
+        work.add_many(*_dedupe(alphas[good], acts[good], kids[good]))
+        cols = np.arange(start, work.K)
         if (~good).any():
-            cols = np.unique(lower.best_columns(Bs[pick[~good]]))
-            add_a = np.vstack([add_a, lower.GT[:, cols].T])
-            add_k = np.concatenate([add_k, lower.actions[cols]])
-        add_a, add_k = _dedupe(add_a, add_k)
-        if new is None:
-            new = AlphaSet(add_a, add_k)
-        else:
-            new.add_many(add_a, add_k)
-        new_vals = np.maximum(new_vals, np.asarray(Bs @ add_a.T).max(axis=1))
+            cols = np.concatenate([cols, np.unique(lower.best_columns(Bs[pick[~good]]))])
+        chosen.append(cols)
+        new_vals = np.maximum(new_vals, np.asarray(Bs @ work.GT[:, cols]).max(axis=1))
         todo = np.flatnonzero(new_vals < vals - 1e-12)
-    if new is None:
+    if not chosen:
         return lower, vals, False
     if todo.size == 0:
-        return new, new_vals, True
-    merged = AlphaSet(lower.GT[:, : lower.K].T, lower.actions[: lower.K])
-    merged.add_many(new.GT[:, : new.K].T, new.actions[: new.K])
-    return merged, np.maximum(vals, new_vals), False
+        work.keep(np.concatenate(chosen))  # with the old vectors the new ones were built from
+        return work, work.values(Bs), True
+    return work, np.maximum(vals, new_vals), False
 
 
 class _PointBased:
@@ -203,8 +201,8 @@ class _PointBased:
         )
 
 
-def _dedupe(alphas: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The first of each group of equal rows (to 9 decimals), in their order.
+def _dedupe(alphas: np.ndarray, actions: np.ndarray, kids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first of each group of equal rows (to 9 decimals), in their order, with their actions and successors.
 
     Rows are compared by two random projections of their rounded entries, so the
     de-duplication is two dense products and a 1-D sort (``np.unique(axis=0)`` sorts
@@ -213,7 +211,7 @@ def _dedupe(alphas: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.nda
     is one).
     """
     if alphas.shape[0] <= 1:
-        return alphas, actions
+        return alphas, actions, kids
     S = alphas.shape[1]
     proj = _HASH_DIRS.get(S)
     if proj is None:
@@ -222,7 +220,7 @@ def _dedupe(alphas: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.nda
     key = np.round(h[:, 0], 6) + 1j * np.round(h[:, 1], 6)
     _, keep = np.unique(key, return_index=True)
     keep.sort()
-    return alphas[keep], actions[keep]
+    return alphas[keep], actions[keep], kids[keep]
 
 
 #: Per number of states, the fixed random directions :func:`_dedupe` hashes rows with.
@@ -289,15 +287,18 @@ class PBVISolver(_PointBased):
             change = np.inf
             for _ in range(self.backups_per_expansion):
                 old = lower.values(B)
-                alphas, acts, vals = backup_points(prep, B, lower)
-                alphas, acts = _dedupe(alphas, acts)
-                new = AlphaSet(alphas, acts)
-                # Keep the old vectors where the backup did not improve a point.
+                alphas, acts, vals, kids = backup_points(prep, B, lower)
+                new = lower.copy()
+                start = new.K
+                new.add_many(*_dedupe(alphas, acts, kids))
+                cols = np.arange(start, new.K)
+                # Keep the old vectors where the backup did not improve a point (and,
+                # through keep(), those the new ones were built from).
                 better = np.maximum(vals, old)
                 worse = np.flatnonzero(vals < old - 1e-12)
                 if worse.size:
-                    cols = np.unique(lower.best_columns(B[worse]))
-                    new.add_many(lower.GT[:, cols].T, lower.actions[cols])
+                    cols = np.concatenate([cols, np.unique(lower.best_columns(B[worse]))])
+                new.keep(cols)
                 lower = new
                 it += 1
                 change = float(np.max(better - old)) if B.shape[0] else 0.0
@@ -436,11 +437,11 @@ class PerseusSolver(_PointBased):
                 )
             if complete and improvement < precision * (1.0 - g):
                 # A stage can end early (at the deadline) without touching most points; check them all.
-                alphas, acts, bvals = backup_points(prep, Bs, lower)
+                alphas, acts, bvals, kids = backup_points(prep, Bs, lower)
                 up = bvals > vals + precision * (1.0 - g)
                 if not up.any():
                     converged = True
                     break
-                lower.add_many(*_dedupe(alphas[up], acts[up]))
+                lower.add_many(*_dedupe(alphas[up], acts[up], kids[up]))
                 vals = lower.values(Bs)
         return self._result(pomdp, lower, t0, stages, converged, history, progress)

@@ -331,7 +331,7 @@ class SARSOPSolver:
             ks = arg[a * Z : (a + 1) * Z]
             v = np.einsum("sz,sz->s", lower.GT[:, ks], prep.Od[a])
             alpha = prep.R[a] + g * (prep.T[a] @ v)
-            lower.add(alpha, a)
+            lower.add(alpha, a, kids=ks)
         u = float(qu.max())
         if u < upper.value(b) - 1e-12:
             upper.add(b, u)

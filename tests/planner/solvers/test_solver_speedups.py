@@ -70,9 +70,11 @@ def test_children_many_matches_the_children_of_each_belief(rs33):
 def test_dedupe_keeps_the_first_of_equal_rows_in_order():
     a = np.array([[1.0, 2.0], [3.0, 4.0], [1.0, 2.0 + 1e-12], [5.0, 6.0], [3.0, 4.0]])
     acts = np.array([0, 1, 2, 3, 4])
-    rows, kept = _dedupe(a, acts)
+    kids = np.arange(10).reshape(5, 2)
+    rows, kept, kept_kids = _dedupe(a, acts, kids)
     assert kept.tolist() == [0, 1, 3]
     np.testing.assert_array_equal(rows, a[[0, 1, 3]])
+    np.testing.assert_array_equal(kept_kids, kids[[0, 1, 3]])
 
 
 def _sawtooth_brute(Vc, pts, vals, q):
