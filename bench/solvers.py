@@ -340,9 +340,16 @@ def _load() -> str:
     return f"load {one:.2f} (1 min) {five:.2f} (5 min) on {os.cpu_count()} cores"
 
 
+#: Solvers whose lower bound is the best blind policy's value while their policy acts on
+#: the belief-weighted Q: the bound is one of the optimum, not of the policy they return.
+BLIND_LOWER = ("vi", "qmdp", "fib")
+
+
 def _check_row(mname: str, sname: str, lower: float, policy, model, episodes: int) -> str:
     mean, margin = simulated_value(policy, model, episodes=episodes)
     verdict = bound_check(lower, mean, margin)
+    if sname in BLIND_LOWER:
+        verdict += " (blind bound of the optimum; the policy is Q-greedy, not bounded by it)"
     return f"{mname:<10} {sname:<16} {lower:>14.5g} {mean:>14.5g} {margin:>10.3g}  {verdict}"
 
 
