@@ -162,7 +162,8 @@ class AlphaSet:
     def value(self, belief: np.ndarray) -> float:
         """``max_k alpha_k . b`` at one belief ``(S,)``."""
         supp = np.flatnonzero(belief)
-        return float(np.max(belief[supp] @ self.GT[supp]))
+        # rows of the support, used columns only (GT[supp] would copy every padded column)
+        return float(np.max(belief[supp] @ self.GT[supp, : self.K]))
 
     def best_columns(self, beliefs: np.ndarray | sp.csr_array) -> np.ndarray:
         """The maximising column for each row of ``beliefs``."""

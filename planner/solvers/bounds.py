@@ -210,9 +210,17 @@ class Sawtooth:
         """:meth:`query` on the raw CSR arrays of the rows (no sparse object needed)."""
         m = indptr.shape[0] - 1
         rowlen = np.diff(indptr)
+        n = self._n
+        if n and 0 < np.count_nonzero(rowlen) < m:
+            # Empty rows (impossible observations) have bound 0: query the others only, so
+            # that the (rows x points) work below does not grow with them (Tag: 30
+            # observations per action, most of them impossible from a given belief).
+            full = np.flatnonzero(rowlen)
+            out = np.zeros(m)
+            out[full] = self.query_raw(np.concatenate(([0], np.cumsum(rowlen[full]))), cols, vals)
+            return out
         rowid = np.repeat(np.arange(m), rowlen)
         base = np.bincount(rowid, weights=vals * self.Vc[cols], minlength=m)
-        n = self._n
         if n == 0 or cols.size == 0:
             return base
         Qd = np.zeros((m, self.S))
