@@ -207,6 +207,7 @@ class SARSOPSolver:
         lo, hi = lower.value(b0), upper.value(b0)
         history.append((time.perf_counter() - t0, lo, hi))
         trials = backups = 0
+        setup = time.perf_counter() - t0
         last_report = t0
         converged = hi - lo < precision
         while not converged and time.perf_counter() - t0 < time_limit:
@@ -303,6 +304,7 @@ class SARSOPSolver:
             progress,
             count=f"{trials} trials",
             detail=f"lower {lo:.6g}, upper {hi:.6g}, vectors {len(lower)}, points {upper.n_points}",
+            setup_seconds=setup,
         )
 
     def _backup_corners(self, prep: Prepared, lower: AlphaSet, upper: Sawtooth) -> None:
@@ -329,7 +331,7 @@ class SARSOPSolver:
             ks = arg[a * Z : (a + 1) * Z]
             v = np.einsum("sz,sz->s", lower.GT[:, ks], prep.Od[a])
             alpha = prep.R[a] + g * (prep.T[a] @ v)
-            lower.add(alpha, a)
+            lower.add(alpha, a, kids=ks)
         u = float(qu.max())
         if u < upper.value(b) - 1e-12:
             upper.add(b, u)
