@@ -200,7 +200,7 @@ def _rowmax(B: np.ndarray | sp.csr_array, GT: np.ndarray) -> tuple[np.ndarray, n
 
 def backup_points(
     prep: Prepared, beliefs: sp.csr_array | np.ndarray, lower: AlphaSet
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Point-based backups of many beliefs against one vector set.
 
     Args:
