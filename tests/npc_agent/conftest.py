@@ -8,13 +8,23 @@ from npc_agent.cache import PolicyCache
 from npc_agent.controller import PlanOptions, prepare
 from scenarios.loader import load_scenario
 
-#: Small solve budget for tests (the elevator converges well within it).
-TEST_OPTIONS = PlanOptions(solver="perseus", time_limit=8.0, precision=1e-2)
+#: The tests' elevator solves: a stage cap and a time limit never reached, so the plan
+#: is the same at any machine load (the elevator converges within about 12 stages).
+TEST_OPTIONS = PlanOptions(solver="perseus", time_limit=600.0, precision=1e-2, max_iterations=40)
+
+#: A small solve for the larger scenarios (narrow_bridge, queue): 12 Perseus stages,
+#: enough for the NPC to complete its episodes, not the tables' converged policies.
+QUICK_OPTIONS = PlanOptions(solver="perseus", time_limit=600.0, precision=1e-2, max_iterations=12)
 
 
 @pytest.fixture(scope="session")
 def plan_options() -> PlanOptions:
     return TEST_OPTIONS
+
+
+@pytest.fixture(scope="session")
+def quick_options() -> PlanOptions:
+    return QUICK_OPTIONS
 
 
 @pytest.fixture(scope="session")

@@ -1,18 +1,17 @@
 """Policy NPCs on narrow_bridge and queue against polite scripted players, in process.
 
-The plans are solved with a small budget (Perseus, 3 s) into the session's temporary
-cache: enough for the NPC to complete its episodes, not the tables' 30 s policies.
+The plans are solved with a small budget (12 Perseus stages, ``quick_options``) into the
+session's temporary cache: enough for the NPC to complete its episodes, not the tables'
+converged policies.
 """
 
 from __future__ import annotations
 
 import pytest
 
-from npc_agent.controller import PlanOptions, PolicyController, prepare
+from npc_agent.controller import PolicyController, prepare
 from npc_agent.population import fill_seats, play_episode
 from scenarios.loader import load_scenario
-
-FAST = PlanOptions(solver="perseus", time_limit=3.0, precision=1e-2)
 
 
 @pytest.fixture(scope="module")
@@ -26,13 +25,13 @@ def queue():
 
 
 @pytest.fixture(scope="module")
-def bridge_plan(bridge, npc_cache):
-    return prepare("pogsmdp", bridge, FAST, cache=npc_cache, quiet=True)
+def bridge_plan(bridge, npc_cache, quick_options):
+    return prepare("pogsmdp", bridge, quick_options, cache=npc_cache, quiet=True)
 
 
 @pytest.fixture(scope="module")
-def queue_plan(queue, npc_cache):
-    return prepare("pogsmdp", queue, FAST, cache=npc_cache, quiet=True)
+def queue_plan(queue, npc_cache, quick_options):
+    return prepare("pogsmdp", queue, quick_options, cache=npc_cache, quiet=True)
 
 
 def play(scenario, plan, seed):

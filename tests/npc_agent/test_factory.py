@@ -15,7 +15,9 @@ from scenarios.people_model import apply_people_model, load_people_model_text
 
 
 def _name(kind: str, o: PlanOptions) -> str:
-    return f"{kind}:solver={o.solver},time_limit={o.time_limit},precision={o.precision}"
+    return (
+        f"{kind}:solver={o.solver},time_limit={o.time_limit},precision={o.precision},max_iterations={o.max_iterations}"
+    )
 
 
 @pytest.fixture(scope="module")

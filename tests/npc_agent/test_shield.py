@@ -9,7 +9,7 @@ from game_server.world import Action, World
 from game_server.world.testing import shipped_world_spec
 from npc_agent.arena import ArenaConfig, run_arena
 from npc_agent.cache import PolicyCache
-from npc_agent.controller import PlanOptions, prepare
+from npc_agent.controller import prepare
 from npc_agent.population_file import shipped_populations
 from npc_agent.scripted import make_controller
 from npc_agent.shield import Shield, choke_cells, social_events
@@ -73,9 +73,9 @@ def test_the_shield_never_steps_into_a_person_and_clears_a_choke_someone_waits_a
 
 
 @pytest.fixture(scope="module")
-def quick_plans(tmp_path_factory):
+def quick_plans(tmp_path_factory, quick_options):
     cache = PolicyCache(tmp_path_factory.mktemp("shield-cache"))
-    opts = PlanOptions(time_limit=3.0)
+    opts = quick_options
     out = {}
     for name in ("elevator", "narrow_bridge", "queue"):
         sc = load_scenario(name, {"noise": "0.4"} if name == "elevator" else {})
@@ -92,11 +92,13 @@ def test_a_shielded_policy_npc_never_bumps_in_nor_holds_a_choke(quick_plans, nam
         assert r["npc_bumps"] == 0 and r["choke_ticks"] == 0, (name, population, r["index"])
 
 
-def test_without_the_shield_the_same_npc_bumps_in(quick_plans):
+def test_without_the_shield_the_same_npc_bumps_in(quick_plans, quick_options):
     sc, plans = quick_plans["elevator"]
     import dataclasses
 
-    unshielded = {"pogsmdp": dataclasses.replace(plans["pogsmdp"], options=PlanOptions(time_limit=3.0, shield=False))}
+    unshielded = {
+        "pogsmdp": dataclasses.replace(plans["pogsmdp"], options=dataclasses.replace(quick_options, shield=False))
+    }
     cfg = ArenaConfig(scenario="elevator", npcs=("pogsmdp",), players="hesitant", episodes=20, seed=3)
     recs = run_arena(cfg, scenario=sc, plans=unshielded, progress=False)
     assert sum(r["npc_bumps"] for r in recs) > 0 and sum(r["choke_ticks"] for r in recs) > 0
