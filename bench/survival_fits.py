@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.timing.delays import Delay, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
+from planner.timing.delays import Delay, Exponential, Gamma, LogNormal, Weibull, erlang_mixture
 from planner.timing.survival import DelayFit, DelaySample, fit_delay, kaplan_meier
 
 __all__ = ["TRUTHS", "censor_mean_for", "draw", "main"]
@@ -40,7 +40,7 @@ TRUTHS: dict[str, Delay] = {
     "lognormal": LogNormal.from_mean_cv(5.0, 0.7),
     "gamma": Gamma(2.5, 2.0),
     "weibull": Weibull(3.0, 4.0),
-    "phase_type": ErlangMixture([0.3, 0.7], [1, 4], [1.0, 6.0]),
+    "phase_type": erlang_mixture([0.3, 0.7], [1, 4], [1.0, 6.0]),
 }
 
 

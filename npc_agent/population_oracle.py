@@ -45,16 +45,15 @@ import numpy as np
 import yaml
 
 from npc_agent.population_file import PersonType, Population
-from planner.timing.delay_mixture import Mixture
 from planner.timing.delays import (
     Delay,
     Deterministic,
     Empirical,
     Erlang,
-    ErlangMixture,
     Exponential,
     Gamma,
     LogNormal,
+    Mixture,
     Uniform,
     Weibull,
 )
@@ -88,9 +87,6 @@ def delay_spec(delay: Delay) -> dict[str, Any]:
         return {"dist": "lognormal", "mean": _s(delay.mean()), "cv": float(np.sqrt(delay.scv()))}
     if isinstance(delay, Empirical):
         return {"dist": "empirical", "samples": [_s(x) for x in delay.samples]}
-    if isinstance(delay, ErlangMixture):
-        return {"dist": "erlang_mixture", "weights": list(delay.weights), "k": list(delay.k),
-                "means": [_s(m) for m in delay.means]}  # fmt: skip
     if isinstance(delay, Mixture):
         return {"dist": "mixture", "weights": list(delay.weights), "of": [delay_spec(c) for c in delay.components]}
     raise ValueError(f"cannot write a {type(delay).__name__} delay in the delay syntax")
@@ -119,8 +115,6 @@ def scaled(delay: Delay, factor: float) -> Delay:
         return LogNormal(delay.mu + float(np.log(f)), delay.sigma)
     if isinstance(delay, Empirical):
         return Empirical(tuple(x * f for x in delay.samples))
-    if isinstance(delay, ErlangMixture):
-        return ErlangMixture(delay.weights, delay.k, tuple(m * f for m in delay.means))
     if isinstance(delay, Mixture):
         return Mixture(delay.weights, tuple(scaled(c, f) for c in delay.components))
     raise ValueError(f"cannot scale a {type(delay).__name__} delay")

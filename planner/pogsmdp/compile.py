@@ -4,7 +4,7 @@ One model, three compilations (DESIGN.md, "Time"):
 
 * ``time_model="phase", intent="hidden"`` — the POGSMDP: every event's delay becomes a
   discrete phase-type chain for the step (:func:`planner.timing.ph_fit.fit_dph`; exact
-  for a deterministic timer; a delay that is already phase-type, an ``erlang_mixture``,
+  for a deterministic timer; a delay that is already phase-type, a mixture of exponentials and Erlangs,
   is its own chain observed every ``dt``, exact at every step), and the chain's phase is
   part of the state;
 * ``time_model="memoryless"`` — the plain POMDP of the seed's section 5.4: every event
@@ -38,7 +38,7 @@ from planner.core.pomdp import POMDP
 from planner.pogsmdp.expr import evaluate
 from planner.pogsmdp.model import Event, POGSMDPModel
 from planner.pogsmdp.reach import EPS, Chain, Reachable, prepare, reachable
-from planner.timing.delays import ErlangMixture
+from planner.timing.delays import Mixture
 from planner.timing.ph_cph import fit_cph
 from planner.timing.ph_fit import fit_dph, memoryless
 from planner.timing.phase_type import DiscretePH
@@ -184,7 +184,9 @@ def _stationary(ph: DiscretePH) -> np.ndarray:
 
 def _is_exact_phase_type(delay: object, max_phases: int | None) -> bool:
     """Whether ``delay`` is a phase-type delay that compiles as its own chain (within ``max_phases``)."""
-    return isinstance(delay, ErlangMixture) and (max_phases is None or delay.n_phases <= max_phases)
+    if not isinstance(delay, Mixture) or delay.n_phases is None:
+        return False
+    return max_phases is None or delay.n_phases <= max_phases
 
 
 def event_chain(

@@ -23,24 +23,27 @@ Every delay is a non-negative random variable with a positive mean.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from scipy import special, stats
+from scipy import stats
 
 from planner.core.errors import ModelError
 from planner.timing.phase_type import ContinuousPH
 
 __all__ = [
+    "Mixture",
+    "erlang_mixture",
+    "mixture_from_spec",
+    "phase_type_of",
     "DELAY_KINDS",
     "Delay",
     "DelaySpecError",
     "Deterministic",
     "Empirical",
     "Erlang",
-    "ErlangMixture",
     "Exponential",
     "Gamma",
     "LogNormal",
@@ -506,160 +509,266 @@ class Empirical(Delay):
         )
 
 
-@dataclass(frozen=True, slots=True, init=False)
-class ErlangMixture(Delay):
-    """A mixture of Erlang branches: a phase-type delay (a hyper-Erlang distribution).
+@dataclass(frozen=True, slots=True)
+class Mixture(Delay):
+    """A finite mixture of delays: with probability ``weights[i]`` a draw of ``components[i]``.
 
-    With probability ``weights[j]`` the delay is an Erlang with ``k[j]`` exponential
-    stages and mean ``means[j]`` seconds (each stage at rate ``k[j] / means[j]``). It is
-    exactly the continuous phase-type distribution :meth:`phase_type` returns (``sum(k)``
-    phases, one chain per branch), so the compiler discretises it without approximation.
-    :func:`planner.timing.survival.fit_delay` fits it by EM on censored samples.
+    The one mixture kind: a population's types (70 % brisk, 30 % hesitant), the
+    unmodelled-delay component (:mod:`planner.timing.delay_mixture`) and the phase-type
+    delays of a fit (a mixture of Erlangs, :func:`erlang_mixture`) are all mixtures.
+    Every question is answered from the components (moments, CDF and survival are
+    weighted sums, the quantile is found by bisection on the CDF). When every component
+    is phase-type (an exponential, an Erlang or such a mixture) the mixture is too:
+    :meth:`phase_type` is its chain, which the compiler uses as it is.
 
-    Built as ``ErlangMixture(weights, k, means)``; the fields are tuples. ``weights`` must
-    be non-negative and sum to 1 (within ``1e-6``; they are renormalised), ``k`` whole
-    numbers ``>= 1`` and ``means`` positive, all of the same length ``>= 1``.
+    Attributes:
+        weights: the components' probabilities (non-negative, summing to 1).
+        components: the component delays.
     """
 
     weights: tuple[float, ...]
-    k: tuple[int, ...]
-    means: tuple[float, ...]
-    kind: ClassVar[str] = "erlang_mixture"
+    components: tuple[Delay, ...]
+    kind: ClassVar[str] = "mixture"
 
-    def __init__(self, weights: object, k: object, means: object) -> None:
-        lists = {}
-        for name, raw in (("weights", weights), ("k", k), ("means", means)):
-            if isinstance(raw, str | bytes | Mapping) or not hasattr(raw, "__iter__"):
-                raise ModelError(f"erlang_mixture delay: {name} must be a list of numbers, got {raw!r}")
-            lists[name] = list(raw)
-        sizes = {name: len(v) for name, v in lists.items()}
-        if len(set(sizes.values())) != 1 or sizes["weights"] == 0:
+    def __post_init__(self) -> None:
+        if len(self.weights) != len(self.components) or not self.components:
             raise ModelError(
-                "erlang_mixture delay: weights, k and means must be non-empty lists of the same length, "
-                f"got lengths {sizes}"
+                f"mixture delay: {len(self.weights)} weights for {len(self.components)} components (need as many, >= 1)"
             )
-        w = [_non_negative(self.kind, f"weights[{i}]", v) for i, v in enumerate(lists["weights"])]
-        total = sum(w)
-        if abs(total - 1.0) > 1e-6:
-            raise ModelError(f"erlang_mixture delay: weights must sum to 1, got {total!r}")
-        ks = []
-        for i, v in enumerate(lists["k"]):
-            x = _positive(self.kind, f"k[{i}]", v)
-            if x != int(x):
-                raise ModelError(f"erlang_mixture delay: k[{i}] must be a whole number of stages, got {v!r}")
-            ks.append(int(x))
-        ms = [_positive(self.kind, f"means[{i}]", v) for i, v in enumerate(lists["means"])]
-        _set(self, "weights", tuple(x / total for x in w))
-        _set(self, "k", tuple(ks))
-        _set(self, "means", tuple(ms))
-
-    def _arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        k = np.asarray(self.k, dtype=np.float64)
-        return np.asarray(self.weights), k, k / np.asarray(self.means)
-
-    @property
-    def n_phases(self) -> int:
-        """The number of phases of the chain, ``sum(k)``."""
-        return int(sum(self.k))
-
-    def phase_type(self) -> ContinuousPH:
-        """Return the equivalent :class:`planner.timing.phase_type.ContinuousPH` (``sum(k)`` phases).
-
-        Branch ``j`` is a chain of ``k[j]`` phases at rate ``k[j] / means[j]``, entered at
-        its first phase with probability ``weights[j]``; only its last phase exits.
-        """
-        w, _, rates = self._arrays()
-        K = self.n_phases
-        alpha = np.zeros(K)
-        S = np.zeros((K, K))
-        i = 0
-        for wj, kj, rj in zip(w, self.k, rates, strict=True):
-            alpha[i] = wj
-            for s in range(kj):
-                S[i + s, i + s] = -rj
-                if s + 1 < kj:
-                    S[i + s, i + s + 1] = rj
-            i += kj
-        return ContinuousPH(alpha, S)
+        for c in self.components:
+            if not isinstance(c, Delay):
+                raise ModelError(f"mixture delay: component {c!r} is not a delay")
+        w = []
+        for x in self.weights:
+            if isinstance(x, bool) or not isinstance(x, int | float | np.number) or not math.isfinite(x) or x < 0:
+                raise ModelError(f"mixture delay: weights must be non-negative numbers, got {x!r}")
+            w.append(float(x))
+        if abs(sum(w) - 1.0) > 1e-6:
+            raise ModelError(f"mixture delay: weights must sum to 1, got {sum(w):g}")
+        object.__setattr__(self, "weights", tuple(x / sum(w) for x in w))
+        object.__setattr__(self, "components", tuple(self.components))
 
     def mean(self) -> float:
-        """Return ``sum_j weights[j] * means[j]``."""
-        return float(np.dot(self.weights, self.means))
-
-    def var(self) -> float:
-        """Return ``E[X**2] - mean**2``."""
-        m = self.mean()
-        return max(self.moment(2) - m * m, 0.0)
+        """Return the weighted mean of the components' means."""
+        return float(sum(w * c.mean() for w, c in zip(self.weights, self.components, strict=True)))
 
     def moment(self, k: int) -> float:
-        """Return ``sum_j weights[j] * Gamma(k_j + k) / (Gamma(k_j) rate_j**k)``.
+        """Return ``E[X**k]``, the weighted sum of the components' moments.
 
         Raises:
             ModelError: if ``k`` is not an integer >= 1.
         """
         _check_order(k)
-        w, kk, rates = self._arrays()
-        logs = special.gammaln(kk + k) - special.gammaln(kk) - k * np.log(rates)
-        return float(np.dot(w, np.exp(logs)))
+        return float(sum(w * c.moment(k) for w, c in zip(self.weights, self.components, strict=True)))
+
+    def var(self) -> float:
+        """Return ``E[X**2] - E[X]**2``."""
+        m = self.mean()
+        return max(0.0, self.moment(2) - m * m)
 
     def cdf(self, t: object) -> np.ndarray:
-        """Return ``sum_j weights[j] * P(Erlang_j <= t)`` for each ``t``, shaped like ``t``."""
-        return 1.0 - self.sf(t)
+        """Return ``P(X <= t)``: the weighted sum of the components' CDFs."""
+        tt = np.asarray(t, dtype=np.float64)
+        return sum((w * c.cdf(tt) for w, c in zip(self.weights, self.components, strict=True)), np.zeros(tt.shape))
 
     def sf(self, t: object) -> np.ndarray:
-        """Return ``sum_j weights[j] * P(Erlang_j > t)`` (regularised upper incomplete gamma)."""
-        x = np.asarray(t, dtype=np.float64)
-        w, kk, rates = self._arrays()
-        xs = np.clip(x, 0.0, None)[..., None]
-        out = (w * special.gammaincc(kk, rates * xs)).sum(axis=-1)
-        return np.where(x < 0.0, 1.0, np.clip(out, 0.0, 1.0))
-
-    def pdf(self, t: object) -> np.ndarray:
-        """Return the density at each ``t`` (seconds), shaped like ``t``."""
-        x = np.asarray(t, dtype=np.float64)
-        w, kk, rates = self._arrays()
-        xs = np.clip(x, 0.0, None)[..., None]
-        dens = (w * stats.gamma.pdf(xs, a=kk, scale=1.0 / rates)).sum(axis=-1)
-        return np.where(x < 0.0, 0.0, dens)
+        """Return ``P(X > t)``: the weighted sum of the components' survivals (accurate in the tail)."""
+        tt = np.asarray(t, dtype=np.float64)
+        return sum((w * c.sf(tt) for w, c in zip(self.weights, self.components, strict=True)), np.zeros(tt.shape))
 
     def quantile(self, p: object) -> np.ndarray:
-        """Return the ``t`` with ``P(X <= t) = p`` for each ``p`` (bisection on the CDF).
+        """Return the smallest ``t`` with ``P(X <= t) >= p``, by bisection between the components' quantiles.
 
         Raises:
             ModelError: if some ``p`` is outside ``[0, 1]``.
         """
         q = _check_probabilities(p)
         flat = q.reshape(-1)
-        _, kk, rates = self._arrays()
-        hi = np.full(flat.shape, float(np.max(stats.gamma.isf(1e-15, a=kk, scale=1.0 / rates))))
-        lo = np.zeros(flat.shape)
-        for _ in range(200):
-            mid = 0.5 * (lo + hi)
-            below = self.cdf(mid) < flat
-            lo = np.where(below, mid, lo)
-            hi = np.where(below, hi, mid)
-            if np.all(hi - lo <= 1e-12 * np.maximum(hi, 1e-300)):
-                break
-        out = np.where(flat >= 1.0, np.inf, hi)
+        out = np.empty(flat.shape)
+        for i, pi in enumerate(flat):
+            qs = [float(np.asarray(c.quantile(pi)).reshape(-1)[0]) for c in self.components]
+            lo, hi = min(qs), max(qs)
+            if not math.isfinite(hi) or lo == hi:
+                out[i] = hi
+                continue
+            for _ in range(80):  # the CDF is monotone: the answer lies between the components' quantiles
+                mid = 0.5 * (lo + hi)
+                if float(self.cdf(mid)) >= pi:
+                    hi = mid
+                else:
+                    lo = mid
+            out[i] = hi
         return out.reshape(q.shape)
 
     def sample(self, rng: np.random.Generator, size: int | tuple[int, ...] = 1) -> np.ndarray:
-        """Draw a branch by ``weights``, then its Erlang (a gamma with integer shape)."""
-        shape = (size,) if isinstance(size, int | np.integer) else tuple(size)
-        w, kk, rates = self._arrays()
-        branch = rng.choice(w.size, size=shape, p=w)
-        return rng.gamma(kk[branch], 1.0 / rates[branch])
+        """Draw delays: a component by weight, then its delay (both from ``rng``)."""
+        shape = (size,) if isinstance(size, int) else tuple(size)
+        n = int(np.prod(shape)) if shape else 1
+        pick = rng.choice(len(self.components), size=n, p=np.asarray(self.weights))
+        out = np.empty(n)
+        for j, c in enumerate(self.components):
+            idx = np.flatnonzero(pick == j)
+            if idx.size:
+                out[idx] = np.asarray(c.sample(rng, int(idx.size)), dtype=np.float64).reshape(-1)
+        return out.reshape(shape)
+
+    @property
+    def n_phases(self) -> int | None:
+        """Phases of its chain (:meth:`phase_type`), or ``None`` if some component is not phase-type."""
+        ph = phase_type_of(self)
+        return None if ph is None else ph.n_phases
+
+    def phase_type(self) -> ContinuousPH:
+        """The mixture's continuous phase-type chain: its components' chains side by side, each entered
+        with its weight.
+
+        Raises:
+            ModelError: if some component is not phase-type.
+        """
+        ph = phase_type_of(self)
+        if ph is None:
+            raise ModelError(
+                f"{self.describe()} is not phase-type: a component is not an exponential, erlang or mixture"
+            )
+        return ph
 
     def describe(self) -> str:
-        """Return a line with each branch and the mixture's mean and cv.
+        """Return e.g. ``"mixture of 0.7 uniform 1-4 s + 0.3 lognormal ... (mean 3 s, cv 0.9)"``."""
+        parts = " + ".join(f"{_fmt(w)} {c.describe()}" for w, c in zip(self.weights, self.components, strict=True))
+        return f"mixture of {parts} ({self._summary()})"
 
-        E.g. ``"erlang_mixture 0.3 x erlang-1 (mean 1 s) + 0.7 x erlang-4 (mean 6 s) (mean 4.5 s, cv 0.765)"``.
-        """
-        parts = " + ".join(
-            f"{_fmt(w)} x erlang-{k} (mean {_fmt(m)} s)"
-            for w, k, m in zip(self.weights, self.k, self.means, strict=True)
+
+def phase_type_of(delay: Delay) -> ContinuousPH | None:
+    """The continuous phase-type chain of ``delay``, or ``None`` if it is not phase-type.
+
+    An exponential is one phase, an Erlang-``k`` a chain of ``k`` phases at rate
+    ``k / mean``, a :class:`Mixture` of phase-type components their chains side by side
+    (entered by the weights); every other delay is not phase-type.
+    """
+    if isinstance(delay, Exponential):
+        return ContinuousPH(np.ones(1), np.array([[-1.0 / delay.mean()]]))
+    if isinstance(delay, Erlang):
+        k, rate = delay.k, delay.k / delay.mean_s
+        S = np.diag(np.full(k, -rate)) + np.diag(np.full(k - 1, rate), 1)
+        alpha = np.zeros(k)
+        alpha[0] = 1.0
+        return ContinuousPH(alpha, S)
+    if isinstance(delay, Mixture):
+        parts: list[ContinuousPH] = []
+        for c in delay.components:
+            ph = phase_type_of(c)
+            if ph is None:
+                return None
+            parts.append(ph)
+        K = sum(ph.n_phases for ph in parts)
+        alpha, S, i = np.zeros(K), np.zeros((K, K)), 0
+        for w, ph in zip(delay.weights, parts, strict=True):
+            n = ph.n_phases
+            alpha[i : i + n] = w * np.asarray(ph.alpha)
+            S[i : i + n, i : i + n] = ph.S
+            i += n
+        return ContinuousPH(alpha, S)
+    return None
+
+
+def erlang_mixture(weights: object, k: object, means: object) -> Mixture:
+    """The mixture of Erlang branches (a hyper-Erlang, phase-type delay): with probability
+    ``weights[j]`` an Erlang with ``k[j]`` stages and mean ``means[j]`` seconds.
+
+    What a phase-type fit gives (:func:`planner.timing.survival.fit_delay`) and what the
+    spec ``{dist: erlang_mixture, weights, k, means}`` of older files loads as: the same
+    :class:`Mixture` as ``{dist: mixture, weights, of: [{dist: erlang, k, mean}, ...]}``.
+
+    Raises:
+        ModelError: if the three are not lists of one non-empty length, a weight is
+            negative or they do not sum to 1, a ``k`` is not a whole number ``>= 1`` or a
+            mean is not positive (naming which).
+    """
+    lists = {}
+    for name, raw in (("weights", weights), ("k", k), ("means", means)):
+        if isinstance(raw, str | bytes | Mapping) or not hasattr(raw, "__iter__"):
+            raise ModelError(f"erlang_mixture delay: {name} must be a list of numbers, got {raw!r}")
+        lists[name] = list(raw)
+    sizes = {name: len(v) for name, v in lists.items()}
+    if len(set(sizes.values())) != 1 or sizes["weights"] == 0:
+        raise ModelError(
+            "erlang_mixture delay: weights, k and means must be non-empty lists of the same length, "
+            f"got lengths {sizes}"
         )
-        return f"erlang_mixture {parts} ({self._summary()})"
+    parts = []
+    for i, (kk, m) in enumerate(zip(lists["k"], lists["means"], strict=True)):
+        try:
+            parts.append(Erlang(kk, m))
+        except ModelError as exc:
+            key = "k" if "k must" in str(exc) or ": k " in str(exc) else "means"
+            raise ModelError(f"erlang_mixture delay: {key}[{i}]: {exc}") from None
+    w = [_non_negative("erlang_mixture", f"weights[{i}]", v) for i, v in enumerate(lists["weights"])]
+    if abs(sum(w) - 1.0) > 1e-6:
+        raise ModelError(f"erlang_mixture delay: weights must sum to 1, got {sum(w)!r}")
+    return Mixture(tuple(w), tuple(parts))
+
+
+def _erlang_mixture_from_spec(spec: Mapping[str, object]) -> Mixture:
+    """``{dist: erlang_mixture, weights, k, means}`` (seconds) as :func:`erlang_mixture`.
+
+    Raises:
+        DelaySpecError: for a missing or unexpected key or a bad value (``key`` names it).
+    """
+    keys = ("weights", "k", "means")
+    for key in spec:
+        if key != "dist" and key not in keys:
+            raise DelaySpecError(
+                str(key), f"delay spec for 'erlang_mixture': unexpected key {key!r}; it takes {', '.join(keys)}"
+            )
+    for key in keys:
+        if key not in spec:
+            raise DelaySpecError(
+                key, f"delay spec for 'erlang_mixture': missing key {key!r}; it takes {', '.join(keys)}"
+            )
+    try:
+        return erlang_mixture(spec["weights"], spec["k"], spec["means"])
+    except ModelError as exc:
+        msg = str(exc)
+        key = next((k for k in keys if f": {k} " in msg or f": {k}[" in msg), "weights")
+        raise DelaySpecError(key, f"delay spec for 'erlang_mixture': {exc}") from None
+
+
+def mixture_from_spec(spec: Mapping[str, object], build: object = None) -> Mixture:
+    """Build a mixture from ``{"dist": "mixture", "weights": [...], "of": [SPEC, ...]}``.
+
+    Args:
+        spec: the mapping (times already in seconds).
+        build: the function that builds a component from its spec (default
+            :func:`delay_from_spec`); a component that is already a :class:`Delay` is taken
+            as it is.
+
+    Raises:
+        DelaySpecError: if a key is missing or unexpected, ``weights`` and ``of`` are not
+            lists of the same length, a weight is not positive or they do not sum to 1, or
+            a component is invalid (``key`` is ``"of"`` then).
+    """
+    for k in spec:
+        if k not in ("dist", "weights", "of"):
+            raise DelaySpecError(str(k), f"delay spec for 'mixture': unexpected key {k!r}; it takes weights, of")
+    for k in ("weights", "of"):
+        if k not in spec:
+            raise DelaySpecError(k, f"delay spec for 'mixture': missing key {k!r}; it takes weights, of")
+    weights, of = spec["weights"], spec["of"]
+    if not isinstance(weights, Sequence) or isinstance(weights, str):
+        raise DelaySpecError("weights", f"delay spec for 'mixture': weights must be a list, got {weights!r}")
+    if not isinstance(of, Sequence) or isinstance(of, str) or len(of) != len(weights) or not of:
+        raise DelaySpecError("of", "delay spec for 'mixture': of must be a non-empty list of delays, one per weight")
+    build = build or delay_from_spec
+    parts = []
+    for i, sub in enumerate(of):
+        try:
+            parts.append(sub if isinstance(sub, Delay) else build(sub))  # type: ignore[operator]
+        except ModelError as exc:
+            raise DelaySpecError("of", f"delay spec for 'mixture': component {i}: {exc}") from None
+    try:
+        return Mixture(tuple(weights), tuple(parts))
+    except ModelError as exc:
+        raise DelaySpecError("weights", str(exc)) from None
 
 
 # --------------------------------------------------------------------------- specs
@@ -673,13 +782,15 @@ DELAY_KINDS: dict[str, tuple[type[Delay], tuple[str, ...]]] = {
     "weibull": (Weibull, ("shape", "scale")),
     "lognormal": (LogNormal, ("mu", "sigma")),
     "empirical": (Empirical, ("samples",)),
-    "erlang_mixture": (ErlangMixture, ("weights", "k", "means")),
 }
 
 
-#: Kinds whose components are delays themselves: ``dist`` -> ``builder(spec, delay_from_spec)``.
-#: :mod:`planner.timing.delay_mixture` registers ``mixture`` here when ``planner.timing`` is imported.
-EXTRA_KINDS: dict[str, Callable[[Mapping[str, object], Callable[[Mapping[str, object]], Delay]], Delay]] = {}
+#: Kinds built from other delays: ``dist`` -> ``builder(spec)``. ``erlang_mixture`` is the older
+#: spelling of a mixture of Erlangs (files that use it keep loading, as the same :class:`Mixture`).
+EXTRA_KINDS: dict[str, Callable[[Mapping[str, object]], Delay]] = {
+    "mixture": mixture_from_spec,
+    "erlang_mixture": _erlang_mixture_from_spec,
+}
 
 
 def delay_from_spec(spec: Mapping[str, object]) -> Delay:
@@ -689,8 +800,8 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
     ``dist``: ``deterministic``: value; ``exponential``: mean; ``uniform``: low, high;
     ``erlang``: k, mean; ``gamma``: shape, scale; ``weibull``: shape, scale;
     ``lognormal``: mu, sigma *or* mean, cv; ``empirical``: samples (a list);
-    ``erlang_mixture``: weights, k, means (three lists of one length: a phase-type delay);
-    ``mixture``: weights, of (a list of delay specs; :mod:`planner.timing.delay_mixture`).
+    ``mixture``: weights, of (a list of delay specs); ``erlang_mixture``: weights, k,
+    means (three lists of one length), the same :class:`Mixture` of Erlangs written short.
 
     Args:
         spec: the mapping.
@@ -712,8 +823,8 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
         known = ", ".join([*DELAY_KINDS, *EXTRA_KINDS])
         raise DelaySpecError("dist", f"delay spec: unknown dist {dist!r}; expected one of {known}")
     dist = dist.lower()
-    if dist in EXTRA_KINDS:  # a kind built from other delays (planner.timing.delay_mixture's mixture)
-        return EXTRA_KINDS[dist](spec, delay_from_spec)
+    if dist in EXTRA_KINDS:  # a kind built from other delays: a mixture
+        return EXTRA_KINDS[dist](spec)
     cls, keys = DELAY_KINDS[dist]
     given = [k for k in spec if k != "dist"]
     if dist == "lognormal" and ("mean" in spec or "cv" in spec):
@@ -733,8 +844,6 @@ def delay_from_spec(spec: Mapping[str, object]) -> Delay:
             if isinstance(samples, str | bytes | Mapping) or not hasattr(samples, "__iter__"):
                 raise ModelError(f"empirical delay: samples must be a list of numbers, got {samples!r}")
             return Empirical(tuple(samples))
-        if dist == "erlang_mixture":
-            return ErlangMixture(*values)
         return cls(*values)
     except DelaySpecError:
         raise

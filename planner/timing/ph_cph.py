@@ -4,7 +4,7 @@
 :class:`planner.timing.phase_type.ContinuousPH`; :meth:`PhaseFit.at` discretises it for a step.
 Two moments: one exponential phase (``scv == 1``), the two-phase Coxian (``scv >= 1/2``)
 or Tijms' Erlang mixture (below). Three moments: an Erlang–Coxian chain after Osogami and
-Harchol-Balter (2006). A delay that already is phase-type (:class:`planner.timing.delays.ErlangMixture`)
+Harchol-Balter (2006). A delay that already is phase-type (a :class:`planner.timing.delays.Mixture` of Erlangs)
 is returned as its own chain, method ``cph-exact``.
 """
 
@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from planner.core.errors import ModelError
-from planner.timing.delays import Delay, ErlangMixture, Exponential
+from planner.timing.delays import Delay, Exponential, Mixture, phase_type_of
 from planner.timing.ph_fit import PhaseFit, _check_delay, _moment_fields
 from planner.timing.phase_type import ContinuousPH
 
@@ -184,7 +184,7 @@ def fit_cph(
       exponential delay); the two-phase Coxian ``mu1 = 2/m``, ``p = 1/(2 scv)``,
       ``mu2 = 1/(m scv)`` when ``scv >= 1/2``; below, Tijms' mixture of Erlang(k-1) and
       Erlang(k) with a common rate, ``1/k <= scv <= 1/(k-1)``.
-    * a phase-type delay (:class:`planner.timing.delays.ErlangMixture`) with at most
+    * a phase-type delay (a :class:`planner.timing.delays.Mixture` of exponentials and Erlangs) with at most
       ``max_phases`` phases and ``moments >= 2``: its own chain (every moment matches).
     * ``moments=3``: an Erlang–Coxian (EC) distribution, Osogami and Harchol-Balter
       (Performance Evaluation 63, 2006): ``n - 2`` Erlang stages then a two-phase Coxian,
@@ -215,8 +215,9 @@ def fit_cph(
         raise ModelError(f"fit_cph: max_phases must be an integer >= 2, got {max_phases!r}")
     mean, scv = delay.mean(), delay.scv()
     note = ""
-    if isinstance(delay, ErlangMixture) and moments >= 2 and delay.n_phases <= max_phases:
-        cph = delay.phase_type()
+    own = phase_type_of(delay) if isinstance(delay, Mixture) else None
+    if own is not None and moments >= 2 and own.n_phases <= max_phases:
+        cph = own
         method = "cph-exact"
     elif moments == 1 or abs(scv - 1.0) <= 1e-9 or isinstance(delay, Exponential):
         cph = ContinuousPH(np.ones(1), np.array([[-1.0 / mean]]))

@@ -18,7 +18,7 @@ disabled first). This module answers, with nothing but numpy and scipy:
   :class:`InsufficientData` when too few delays were observed to fire.
 
 :meth:`DelayFit.delay_spec` writes a fit in the scenario language's delay syntax (a
-phase-type fit is ``{dist: erlang_mixture, weights, k, means}``, a delay kind the
+phase-type fit is ``{dist: mixture, weights, of: [{dist: erlang, k, mean}, ...]}``, a delay the
 scenario loader, the compiler and the world's sampler all understand), and
 :meth:`DelayFit.delay` builds the :mod:`planner.timing.delays` delay directly.
 
@@ -52,7 +52,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -292,7 +292,7 @@ class DelayFit:
         Returns:
             e.g. ``{"dist": "lognormal", "mean": "5.02 s", "cv": 0.71}``,
             ``{"dist": "gamma", "shape": 2.1, "scale": "1.4 s"}``,
-            ``{"dist": "erlang_mixture", "weights": [0.3, 0.7], "k": [1, 4], "means": ["1 s", "6 s"]}``
+            ``{"dist": "mixture", "weights": [0.3, 0.7], "of": [{"dist": "erlang", "k": 1, "mean": "1 s"}, ...]}``
             or ``{"dist": "empirical", "samples": ["0.8 s", ...]}``.
         """
         p = self.params
@@ -309,11 +309,12 @@ class DelayFit:
         if self.family in ("gamma", "weibull"):
             return {"dist": self.family, "shape": float(f"{p['shape']:.10g}"), "scale": _seconds(p["scale"])}  # type: ignore[arg-type]
         if self.family == "phase_type":
+            ks, means, weights = (cast("Sequence[float]", p[key]) for key in ("k", "means", "weights"))
+            branches = zip(ks, means, strict=True)
             return {
-                "dist": "erlang_mixture",
-                "weights": [float(f"{w:.10g}") for w in p["weights"]],  # type: ignore[union-attr]
-                "k": [int(k) for k in p["k"]],  # type: ignore[union-attr]
-                "means": [_seconds(m) for m in p["means"]],  # type: ignore[union-attr]
+                "dist": "mixture",
+                "weights": [float(f"{w:.10g}") for w in weights],
+                "of": [{"dist": "erlang", "k": int(k), "mean": _seconds(m)} for k, m in branches],
             }
         if self.family == "empirical":
             return {"dist": "empirical", "samples": [_seconds(x) for x in p["samples"]]}  # type: ignore[union-attr]
@@ -325,7 +326,7 @@ class DelayFit:
         Raises:
             planner.core.errors.ModelError: if the parameters do not make a valid delay.
         """
-        from planner.timing.delays import Empirical, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
+        from planner.timing.delays import Empirical, Exponential, Gamma, LogNormal, Weibull, erlang_mixture
 
         p = self.params
         if self.family == "exponential":
@@ -337,7 +338,7 @@ class DelayFit:
         if self.family == "weibull":
             return Weibull(float(p["shape"]), float(p["scale"]))  # type: ignore[arg-type]
         if self.family == "phase_type":
-            return ErlangMixture(p["weights"], p["k"], p["means"])
+            return erlang_mixture(p["weights"], p["k"], p["means"])
         return Empirical(tuple(float(x) for x in p["samples"]))  # type: ignore[union-attr]
 
     def sf(self, t: object) -> np.ndarray:

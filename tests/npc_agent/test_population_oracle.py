@@ -13,12 +13,12 @@ from planner.timing.delays import (
     Deterministic,
     Empirical,
     Erlang,
-    ErlangMixture,
     Exponential,
     Gamma,
     LogNormal,
     Uniform,
     delay_from_spec,
+    erlang_mixture,
 )
 from scenarios.loader import load_scenario
 from tests.npc_agent.test_population_file import LOGNORMAL
@@ -51,7 +51,7 @@ def _seconds(spec):
         LogNormal.from_mean_cv(5, 0.7),
         Empirical((1.0, 2.0, 4.0)),
         Mixture((0.5, 0.5), (Uniform(1, 2), Deterministic(3.0))),
-        ErlangMixture((0.3, 0.7), (1, 4), (1.0, 6.0)),
+        erlang_mixture((0.3, 0.7), (1, 4), (1.0, 6.0)),
     ],  # fmt: skip
 )
 def test_scaling_keeps_the_family_and_the_spec_reads_back(delay):

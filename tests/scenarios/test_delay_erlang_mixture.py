@@ -12,7 +12,7 @@ from scipy import stats
 from game_server.world import World
 from game_server.world.objects import draw_seconds
 from planner.pogsmdp.compile import compile_model
-from planner.timing.delays import ErlangMixture
+from planner.timing.delays import erlang_mixture
 from scenarios.errors import ScenarioError
 from scenarios.loader import load_scenario_text
 
@@ -36,8 +36,8 @@ def scenario():
 def test_the_delays_load_with_their_durations_in_seconds(scenario):
     ev = {e.name: e for e in scenario.model.events}
     # 24 ticks at 4 Hz are 6 s
-    assert ev["door_closes"].delay == ErlangMixture([0.25, 0.75], [2, 6], [4.0, 6.0])
-    assert ev["passenger_exits"].delay == ErlangMixture([0.6, 0.4], [1, 3], [1.5, 5.0])
+    assert ev["door_closes"].delay == erlang_mixture([0.25, 0.75], [2, 6], [4.0, 6.0])
+    assert ev["passenger_exits"].delay == erlang_mixture([0.6, 0.4], [1, 3], [1.5, 5.0])
 
 
 def test_the_scenario_compiles_each_phase_type_delay_as_its_own_chain(scenario):

@@ -8,9 +8,9 @@ import pytest
 from planner.pogsmdp.compile import event_chain
 from planner.pogsmdp.expr import parse_condition
 from planner.pogsmdp.model import Event
-from planner.timing.delays import ErlangMixture
+from planner.timing.delays import erlang_mixture
 
-MIX = ErlangMixture([0.3, 0.7], [1, 4], [1.0, 6.0])
+MIX = erlang_mixture([0.3, 0.7], [1, 4], [1.0, 6.0])
 
 
 def event(delay) -> Event:

@@ -14,13 +14,13 @@ from planner.timing.delays import (
     Deterministic,
     Empirical,
     Erlang,
-    ErlangMixture,
     Exponential,
     Gamma,
     LogNormal,
     Uniform,
     Weibull,
     delay_from_spec,
+    erlang_mixture,
 )
 
 CONTINUOUS = [
@@ -30,7 +30,7 @@ CONTINUOUS = [
     Gamma(2.0, 1.5),
     Weibull(2.0, 4.0),
     LogNormal.from_mean_cv(3.0, 0.5),
-    ErlangMixture([0.3, 0.7], [1, 4], [1.0, 6.0]),
+    erlang_mixture([0.3, 0.7], [1, 4], [1.0, 6.0]),
 ]
 ALL = [Deterministic(8.0), *CONTINUOUS, Empirical((1.0, 2.0, 3.0, 3.5))]
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from planner.core.errors import ModelError
-from planner.timing.delays import DelaySpecError, ErlangMixture, delay_from_spec
+from planner.timing.delays import DelaySpecError, delay_from_spec, erlang_mixture
 
-MIX = ErlangMixture([0.3, 0.7], [1, 4], [1.0, 6.0])
+MIX = erlang_mixture([0.3, 0.7], [1, 4], [1.0, 6.0])
 
 
 def test_it_is_exactly_its_phase_type_chain():
@@ -54,6 +54,6 @@ def test_spec_builds_it_and_bad_specs_name_the_key():
 
 def test_invalid_mixtures_raise_model_error():
     with pytest.raises(ModelError, match="same length"):
-        ErlangMixture([], [], [])
+        erlang_mixture([], [], [])
     with pytest.raises(ModelError, match="sum to 1"):
-        ErlangMixture([0.2], [1], [1.0])
+        erlang_mixture([0.2], [1], [1.0])

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.timing.delays import ErlangMixture, LogNormal
+from planner.timing.delays import LogNormal, erlang_mixture
 from planner.timing.ph_em import censored_loglik, em_erlang_mixture, structures
 
 
@@ -42,7 +42,7 @@ def test_the_likelihood_never_decreases_from_one_iteration_to_the_next(k):
 
 
 def test_em_recovers_an_erlang_mixture_from_censored_data():
-    true = ErlangMixture([0.35, 0.65], [2, 5], [1.5, 7.0])
+    true = erlang_mixture([0.35, 0.65], [2, 5], [1.5, 7.0])
     obs, cen = sample(true, 3000, 10.0, seed=4)
     fit = em_erlang_mixture(obs, cen, (2, 5))
     assert fit.converged
@@ -54,7 +54,7 @@ def test_em_recovers_an_erlang_mixture_from_censored_data():
 
 
 def test_ignoring_censoring_biases_em_and_handling_it_does_not():
-    true = ErlangMixture([1.0], [3], [6.0])
+    true = erlang_mixture([1.0], [3], [6.0])
     obs, cen = sample(true, 2000, 5.0, seed=8)
     aware = em_erlang_mixture(obs, cen, (3,))
     naive = em_erlang_mixture(np.concatenate([obs, np.maximum(cen, 1e-9)]), np.empty(0), (3,))
@@ -81,7 +81,7 @@ def test_em_rejects_bad_input():
 
 
 def test_interval_observed_delays_keep_the_likelihood_monotone_and_the_mean_right():
-    true = ErlangMixture([0.3, 0.7], [1, 4], [1.0, 6.0])
+    true = erlang_mixture([0.3, 0.7], [1, 4], [1.0, 6.0])
     rng = np.random.default_rng(12)
     x = true.sample(rng, 3000)
     upper = np.maximum(1.0, np.ceil(x))  # logged to the second

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.timing.delays import Delay, ErlangMixture, Exponential, Gamma, LogNormal, Weibull
+from planner.timing.delays import Delay, Exponential, Gamma, LogNormal, Weibull, erlang_mixture
 from planner.timing.survival import (
     DelayFit,
     DelaySample,
@@ -103,7 +103,7 @@ def test_each_family_recovers_its_parameters_from_censored_data(family, delay, t
 
 
 def test_phase_type_recovers_an_erlang_mixture_from_censored_data():
-    delay = ErlangMixture([0.3, 0.7], [1, 4], [1.0, 6.0])
+    delay = erlang_mixture([0.3, 0.7], [1, 4], [1.0, 6.0])
     s, _ = censored(delay, 2000, 8.0, seed=2)
     fit = fit_delay(s, families=["phase_type"], max_phases=6)
     assert fit.family == "phase_type"
@@ -150,7 +150,7 @@ CHOICE_CASES = [
     ("lognormal", LogNormal.from_mean_cv(5.0, 1.5)),
     ("weibull", Weibull(4.0, 5.0)),
     ("gamma", Gamma(0.4, 10.0)),
-    ("phase_type", ErlangMixture([0.4, 0.6], [2, 8], [1.0, 8.0])),
+    ("phase_type", erlang_mixture([0.4, 0.6], [2, 8], [1.0, 8.0])),
 ]
 
 
@@ -247,8 +247,15 @@ def test_delay_spec_and_delay_agree_for_every_family():
     s, _ = censored(Gamma(2.0, 1.5), 300, 6.0, seed=17)
     for fit in fit_candidates(s):
         spec = fit.delay_spec()
-        assert spec["dist"] in ("empirical", "exponential", "lognormal", "gamma", "weibull", "erlang_mixture")
+        assert spec["dist"] in ("empirical", "exponential", "lognormal", "gamma", "weibull", "mixture")
         d = fit.delay()
+        from planner.timing.delays import delay_from_spec
+
+        if fit.family == "phase_type":  # the one mixture kind, of Erlangs; the spec loads as the delay
+            assert all(c["dist"] == "erlang" for c in spec["of"])
+            of = [{**c, "mean": float(c["mean"].split()[0])} for c in spec["of"]]
+            loaded = delay_from_spec({**spec, "of": of})
+            assert loaded.n_phases == d.n_phases and math.isclose(loaded.mean(), d.mean(), rel_tol=1e-8)
         assert math.isclose(d.mean(), fit.mean, rel_tol=0.02), fit.family
         t = np.array([0.5, 2.0, 5.0])
         assert np.max(np.abs(d.sf(t) - fit.sf(t))) < 0.02
