@@ -148,8 +148,9 @@ class SARSOPSolver:
 
         ``lb_vals``, ``lb_arg`` and ``ub_vals`` have one entry per child ``a*Z + o``;
         ``rb`` is ``R . b`` per action. The sawtooth is evaluated lazily: an action whose
-        corner-only bound cannot beat the best exact ``Q_U`` found so far keeps the
-        corner-only values (still upper bounds), so ``argmax`` of ``Q_U`` is exact.
+        corner-only bound is below the best exact ``Q_U`` found so far keeps the
+        corner-only values (still upper bounds), so ``argmax`` of ``Q_U`` is an action
+        whose children's values are exact.
         """
         A, Z, g = prep.A, prep.Z, prep.discount
         P = node.C @ lower.GT
@@ -162,7 +163,11 @@ class SARSOPSolver:
             cheap = rb + g * ub.reshape(A, Z).sum(axis=1)
             best = -np.inf
             for a in np.argsort(-cheap):
-                if cheap[a] <= best:
+                if cheap[a] < best:
+                    # strict: an action whose corner-only bound ties the best is evaluated
+                    # too, else argmax may pick it and read its children's loose corner
+                    # values (RockSample(4,4): trials then descended forever to a belief
+                    # already closed and the gap never closed).
                     break
                 sl = slice(a * Z, (a + 1) * Z)
                 ip = node.C.indptr[a * Z : (a + 1) * Z + 1]

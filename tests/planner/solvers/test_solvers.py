@@ -117,6 +117,20 @@ def test_sarsop_converges_on_elevator_noise10():
     assert r.value_upper == pytest.approx(22.778, abs=2e-3)
 
 
+def test_sarsop_trials_close_the_gap_on_rocksample_4_3():
+    # Trials only (no timed stages), capped in trials: deterministic. With ties of the
+    # lazy upper-bound evaluation broken towards an action whose children kept their
+    # corner-only values, every trial from trial ~20 on walked to the same closed belief
+    # and the gap stayed at 0.36 for 400 trials.
+    from planner.generators.rocksample import rocksample
+
+    m = rocksample(4, 3, rng=np.random.default_rng(0))
+    r = get_solver("sarsop", stage_share=0, max_iterations=100).solve(m, time_limit=LONG, precision=1e-3)
+    assert r.converged
+    assert r.value_upper - r.value_lower < 1e-3
+    assert r.value_lower == pytest.approx(19.237, abs=2e-3)
+
+
 def test_perseus_reaches_elevator_noise40_value():
     r = get_solver("perseus").solve(model("seed/elevator-noise40.pomdp"), time_limit=LONG, precision=1e-3)
     assert r.value_lower == pytest.approx(17.11, abs=0.01)
