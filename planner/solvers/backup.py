@@ -139,9 +139,20 @@ class AlphaSet:
             front = nxt[~mark[nxt]]
         return np.flatnonzero(mark)
 
-    def keep(self, columns: np.ndarray) -> None:
-        """Keep the given columns and their successors (:meth:`closure`), dropping the others."""
-        columns = self.closure(columns)
+    def keep(self, columns: np.ndarray, closed: bool = True) -> np.ndarray:
+        """Keep the given columns and their successors (:meth:`closure`), dropping the others.
+
+        Args:
+            columns: the columns to keep.
+            closed: keep their successors too (``False``: exactly ``columns``; a kept
+                vector's successor that goes is then ``-1``, so the set is no longer a
+                policy graph: for a working set whose graph is kept elsewhere).
+
+        Returns:
+            ``(K_before,)``: the new column of each old one, ``-1`` for those dropped.
+            The kept columns keep their order.
+        """
+        columns = self.closure(columns) if closed else np.unique(np.asarray(columns, dtype=np.int64))
         n = columns.size
         cap = max(64, 2 * n)
         GT = np.full((self.S, cap), PAD)
@@ -154,6 +165,7 @@ class AlphaSet:
         old = self.kids[columns]
         kids[:n] = np.where(old >= 0, where[np.maximum(old, 0)], -1)
         self.GT, self.actions, self.kids, self.K = GT, acts, kids, n
+        return where
 
     def values(self, beliefs: np.ndarray | sp.csr_array) -> np.ndarray:
         """``max_k alpha_k . b`` for each row of ``beliefs`` ``(N, S)``."""

@@ -139,6 +139,44 @@ def perseus_stage(
         vectors that its new ones were backed up from (see
         :class:`~planner.solvers.backup.AlphaSet`), so its greedy policy earns its values.
     """
+    work, values, complete, chosen = perseus_stage_open(prep, Bs, lower, vals, rng, batch, deadline)
+    if complete:
+        work.keep(chosen)  # with the old vectors the new ones were built from
+        values = work.values(Bs)
+    return work, values, complete
+
+
+def perseus_stage_open(
+    prep: Prepared,
+    Bs: sp.csr_array,
+    lower: AlphaSet,
+    vals: np.ndarray,
+    rng: np.random.Generator,
+    batch: float = 0.1,
+    deadline: float = np.inf,
+) -> tuple[AlphaSet, np.ndarray, bool, np.ndarray]:
+    """One Perseus backup stage over the belief set ``Bs``.
+
+    Points are drawn at random among those whose value has not improved yet, a batch
+    (fraction ``batch``) at a time, and backed up against ``lower``; a new vector is
+    kept if it improves its own point, else the old best vector of that point is.
+
+    Args:
+        prep: the prepared model.
+        Bs: ``(N, S)`` csr belief set.
+        lower: the current vectors (not modified).
+        vals: ``(N,)`` their values at ``Bs``.
+        rng: the random generator.
+        batch: fraction of the remaining points backed up at once.
+        deadline: a ``time.perf_counter()`` value at which to stop early.
+
+    Returns:
+        ``(vectors, values, complete, chosen)`` as :func:`perseus_stage`, except that
+        ``vectors`` is ``lower``'s vectors (same columns) followed by the new ones (whose
+        successors are columns of ``lower``), never pruned, and ``chosen`` names the
+        columns best at the points (all of them when ``complete``; ``values`` are then
+        the values of ``chosen`` alone).
+    """
     N = Bs.shape[0]
     work = lower.copy()  # the new vectors go after the old ones, whose columns they name
     chosen: list[np.ndarray] = []
@@ -158,11 +196,10 @@ def perseus_stage(
         new_vals = np.maximum(new_vals, np.asarray(Bs @ work.GT[:, cols]).max(axis=1))
         todo = np.flatnonzero(new_vals < vals - 1e-12)
     if not chosen:
-        return lower, vals, False
+        return work, vals, False, np.arange(work.K)
     if todo.size == 0:
-        work.keep(np.concatenate(chosen))  # with the old vectors the new ones were built from
-        return work, work.values(Bs), True
-    return work, np.maximum(vals, new_vals), False
+        return work, new_vals, True, np.unique(np.concatenate(chosen))
+    return work, np.maximum(vals, new_vals), False, np.arange(work.K)
 
 
 class _PointBased:

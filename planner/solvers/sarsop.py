@@ -32,7 +32,7 @@ from planner.core.pomdp import POMDP
 from planner.solvers.backup import AlphaSet
 from planner.solvers.bounds import Sawtooth, fib_q
 from planner.solvers.model import Prepared, prepare, require_discounted
-from planner.solvers.pbvi import perseus_stage, sample_beliefs
+from planner.solvers.pbvi import perseus_stage_open, sample_beliefs
 from planner.solvers.result import finish
 
 __all__ = ["SARSOPSolver"]
@@ -75,6 +75,65 @@ class _BeliefSet:
             self._csr = sp.csr_array(sp.vstack(self._blocks, format="csr"))
             self._blocks = [self._csr]
         return self._csr
+
+
+class _Lower:
+    """The lower bound as a small working set over a policy graph kept beside it.
+
+    ``work`` holds the vectors the search reads (the best at some belief met, plus
+    those added since the last pruning); ``graph`` holds those and every vector they
+    were backed up from, transitively (:class:`~planner.solvers.backup.AlphaSet`), so
+    that the greedy policy of the final set earns its lower bound. ``where[j]`` is the
+    graph column of work column ``j``. Pruning the working set by the beliefs met drops
+    what no search step needs (on elevator-noise40 the policy graph held 7,000
+    vectors where 260 were best at a belief met); the graph drops what no working
+    vector descends from.
+    """
+
+    def __init__(self, start: AlphaSet) -> None:
+        self.graph = start
+        self.work = start.copy()
+        self.where = np.arange(start.K, dtype=np.int64)
+        self._graph_size = max(start.K, 16)
+
+    def add(self, alpha: np.ndarray, action: int, kids: np.ndarray) -> None:
+        """Append a vector backed up from the working columns ``kids``."""
+        g = self.graph.add(alpha, action, kids=self.where[kids])
+        self.work.add(alpha, action)
+        self.where = np.append(self.where, g)
+
+    def absorb(self, work: AlphaSet, n_old: int, chosen: np.ndarray) -> None:
+        """Take a stage's set: the old working columns, then new ones built from them; keep ``chosen``."""
+        new = np.arange(n_old, work.K)
+        start = self.graph.K
+        if new.size:
+            kids = work.kids[new]
+            self.graph.add_many(work.GT[:, new].T, work.actions[new], np.where(kids >= 0, self.where[kids], -1))
+        where = np.concatenate([self.where[:n_old], np.arange(start, self.graph.K)])
+        work.keep(chosen, closed=False)
+        self.work, self.where = work, where[np.unique(chosen)]
+        if 2 * self._graph_size < self.graph.K:
+            self.collect()
+
+    def prune(self, beliefs: sp.csr_array) -> None:
+        """Keep the working vectors best at one of ``beliefs``; then :meth:`collect`."""
+        cols = np.unique(self.work.best_columns(beliefs))
+        cols = cols[cols < self.work.K]
+        if cols.size:
+            self.work.keep(cols, closed=False)
+            self.where = self.where[cols]
+        self.collect()
+
+    def collect(self) -> None:
+        """Drop the graph's vectors that no working vector descends from."""
+        moved = self.graph.keep(self.where)
+        self.where = moved[self.where]
+        self._graph_size = max(self.graph.K, 16)
+
+    def final(self, beliefs: sp.csr_array) -> AlphaSet:
+        """The policy graph of the working vectors best at ``beliefs``."""
+        self.prune(beliefs)
+        return self.graph
 
 
 class _Node:
@@ -193,7 +252,8 @@ class SARSOPSolver:
         prep = prepare(pomdp)
         A, Z, g = prep.A, prep.Z, prep.discount
         # Start-up bounds get a share of the time: both are valid whenever they stop.
-        lower = AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit)
+        lb_set = _Lower(AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit))
+        lower = lb_set.work
         upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0))
         b0 = prep.initial
         history: list[tuple[float, float, float | None]] = []
@@ -254,7 +314,7 @@ class SARSOPSolver:
                 if time.perf_counter() - t0 >= time_limit:
                     break
             for node in reversed(path):
-                self._backup(prep, node, lower, upper)
+                self._backup(prep, node, lb_set, upper)
                 backups += 1
                 if time.perf_counter() - t0 >= time_limit:
                     break  # the bounds stay valid: the shallower beliefs keep theirs
@@ -272,7 +332,10 @@ class SARSOPSolver:
                 while True:
                     deadline = min(t0 + time_limit, now + budget)
                     old = vals
-                    lower, vals, complete = perseus_stage(prep, Bs, lower, vals, rng, deadline=deadline)
+                    n_old = lower.K
+                    work, vals, complete, chosen = perseus_stage_open(prep, Bs, lower, vals, rng, deadline=deadline)
+                    lb_set.absorb(work, n_old, chosen)
+                    lower = lb_set.work
                     stages += 1
                     if not complete or float(np.max(vals - old)) < precision * (1.0 - g):
                         break
@@ -280,13 +343,13 @@ class SARSOPSolver:
                         break
                 if self.corner_states >= prep.S:
                     self._backup_corners(prep, lower, upper)
-                last_prune_size = max(len(lower), 16)
                 now = since_stages = time.perf_counter()
             lo, hi = lower.value(b0), upper.value(b0)
             history.append((now - t0, lo, hi))
             converged = hi - lo < precision
             if len(lower) > self.prune_growth * last_prune_size:
-                lower.prune(points.csr())
+                lb_set.prune(points.csr())
+                lower = lb_set.work
                 last_prune_size = max(len(lower), 16)
             if progress and now - last_report >= 1.0:
                 last_report = now
@@ -295,7 +358,7 @@ class SARSOPSolver:
                     f"gap {hi - lo:.4g}, vectors {len(lower)}, points {upper.n_points}, "
                     f"beliefs {len(points)}, stages {stages}"
                 )
-        lower.prune(points.csr())
+        lower = lb_set.final(points.csr())
         lo, hi = lower.value(b0), upper.value(b0)
         return finish(
             self.name,
@@ -324,10 +387,11 @@ class SARSOPSolver:
             if u < upper.Vc[s] - 1e-12:
                 upper.add(b, u)
 
-    def _backup(self, prep: Prepared, node: _Node, lower: AlphaSet, upper: Sawtooth) -> None:
+    def _backup(self, prep: Prepared, node: _Node, lb_set: _Lower, upper: Sawtooth) -> None:
         """Back up both bounds at one belief."""
         A, Z, g = prep.A, prep.Z, prep.discount
         b = node.b
+        lower = lb_set.work
         lb, arg, ub, rb = self._evaluate(prep, node, lower, upper)
         ql = rb + g * lb.reshape(A, Z).sum(axis=1)
         qu = rb + g * ub.reshape(A, Z).sum(axis=1)
@@ -336,7 +400,7 @@ class SARSOPSolver:
             ks = arg[a * Z : (a + 1) * Z]
             v = np.einsum("sz,sz->s", lower.GT[:, ks], prep.Od[a])
             alpha = prep.R[a] + g * (prep.T[a] @ v)
-            lower.add(alpha, a, kids=ks)
+            lb_set.add(alpha, a, kids=ks)
         u = float(qu.max())
         if u < upper.value(b) - 1e-12:
             upper.add(b, u)
