@@ -21,6 +21,7 @@ their states (``the lift_door (door) is open, closes in 3 s``), and the zones ne
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from typing import Any, Final
@@ -38,11 +39,17 @@ Cell = tuple[int, int]
 _DIRS: Final = ((Action.NORTH, "north"), (Action.SOUTH, "south"), (Action.EAST, "east"), (Action.WEST, "west"))
 
 
+def _dump(value: Any) -> str:
+    """Compact JSON, as the protocol writes it."""
+    return json.dumps(value, separators=(",", ":"), ensure_ascii=False)
+
+
 def glyph_of(role: str) -> str:
     """The glyph an entity of ``role`` is drawn with: ``P`` person, ``N`` NPC, ``x`` an occurrence's extra."""
     return {"person": "P", "npc": "N"}.get(role, "x")
 
 
+@functools.lru_cache(maxsize=4096)
 def direction(dx: int, dy: int) -> str:
     """Where ``(dx, dy)`` lies, in words: ``here``, ``3 north``, ``2 south, 5 east``."""
     parts = []
@@ -84,16 +91,26 @@ class _LevelIndex:
         self.rank[order] = np.arange(len(ents), dtype=np.int32)
         self.pos_of = {e.id: j for j, e in enumerate(ents)}
         self._encoded: list[str] | None = None
+        self._heads: dict[str, str] = {}
 
     def inside(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         """Indices of the entities inside the rectangle ``[x0, x1] x [y0, y1]``."""
         xs, ys = self.xs, self.ys
         return np.flatnonzero((xs >= x0) & (xs <= x1) & (ys >= y0) & (ys <= y1))
 
+    def near_head(self, e: _Ent) -> str:
+        """The fixed part of ``e``'s ``nearby`` entry (``"id":..,"name":..,"role":..,"glyph":..``), once a tick."""
+        head = self._heads.get(e.id)
+        if head is None:
+            head = self._heads[e.id] = _dump({"id": e.id, "name": e.name, "role": e.role, "glyph": glyph_of(e.role)})[
+                1:-1
+            ]
+        return head
+
     def encoded(self) -> list[str]:
         """Each entity's JSON (:meth:`_Ent.to_dict`), encoded once."""
         if self._encoded is None:
-            self._encoded = [json.dumps(e.to_dict(), separators=(",", ":"), ensure_ascii=False) for e in self.ents]
+            self._encoded = [_dump(e.to_dict()) for e in self.ents]
         return self._encoded
 
 
@@ -319,17 +336,35 @@ class TownView:
         return {**self._rest(pid, level, x0, y0, w, h), "entities": ents}
 
     def state_json(self, pid: str) -> str:
-        """:meth:`state` as JSON text (an object), built fast for a crowd: each entity is encoded once a tick.
+        """:meth:`state` as JSON text (an object, the same as ``json.dumps(state(pid))`` decodes to), built fast.
+
+        A crowd's states are the server's main cost, so each entity (and each
+        ``nearby`` entry's fixed part) is encoded once a tick and a state is put
+        together from those pieces.
 
         Raises:
             KeyError: if ``pid`` is not in the town.
         """
+        p = self.town.people[pid]
         level, x0, y0, w, h = self.viewport(pid)
+        x1, y1 = x0 + w - 1, y0 + h - 1
         idx = self._levels[level]
         enc = idx.encoded()
-        ents = ",".join([enc[j] for j in idx.inside(x0, y0, x0 + w - 1, y0 + h - 1)])
-        body = json.dumps(self._rest(pid, level, x0, y0, w, h), separators=(",", ":"), ensure_ascii=False)
-        return body[:-1] + ',"entities":[' + ents + "]}"
+        ents = ",".join([enc[j] for j in idx.inside(x0, y0, x1, y1)])
+        px, py = p.cell
+        near = []
+        for d, _i, e in self.nearest(pid, self.near_radius, MAX_NEARBY):
+            near.append(f'{{{idx.near_head(e)},"dist":{d},"where":"{direction(e.cell[0] - px, e.cell[1] - py)}"}}')
+        objs = self.objects_in(level, x0, y0, x1, y1)
+        zone = self.zone_info(pid) if p.zone is not None or (level, px, py) in self._zone_at else None
+        quest = self.quest(pid)
+        dump = _dump
+        return (
+            f'{{"tick":{self.town.tick},"you":{dump(pid)},"level":{dump(level)},"pos":[{px},{py}],'
+            f'"view":[{x0},{y0},{w},{h}],"objects":{dump(objs) if objs else "[]"},"nearby":[{",".join(near)}],'
+            f'"zone":{"null" if zone is None else dump(zone)},"quest":{"null" if quest is None else dump(quest)},'
+            f'"entities":[{ents}]}}'
+        )
 
     # ------------------------------------------------------------ look
 
