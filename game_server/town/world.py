@@ -166,7 +166,7 @@ class TownWorld:
         self.agents: dict[str, TownAgent] = {}
         self.quests: dict[str, Errand] = {}
         self._quests_given = 0
-        self._rings: dict[str, frozenset[int]] = {}
+        self._rings: dict[tuple[str, int], frozenset[int]] = {}
         kinds = dict(kinds or {})
         unknown = set(kinds) - set(town.npcs)
         if unknown:
@@ -667,21 +667,30 @@ class TownWorld:
                 and (q.cell in every or q.id not in self.agents or q.id < p.id)
             )
             if ahead + 1 > len(z.scenario.world.seats):
-                return self._ring(z)
+                return self._ring(z, 2)
         return frozenset(gm.index(*c) for c in triggers)
 
     @staticmethod
     def _trigger_cells(z: ZoneSpec, role: str) -> frozenset[Cell]:
         return frozenset(c for t in z.triggers if t.who in ("any", role) for c in t.cells)
 
-    def _ring(self, z: ZoneSpec) -> frozenset[int]:
-        """The walkable cells next to a zone's area, outside it (where one stands after leaving it)."""
-        ring = self._rings.get(z.id)
+    def _ring(self, z: ZoneSpec, depth: int = 1) -> frozenset[int]:
+        """The walkable cells ``depth`` steps outside a zone's area: 1, next to it (where one
+        stands after leaving it); 2, one further out (where one waits to go in, leaving the
+        entrance free for those coming out). When there is no cell that far out, those of
+        ``depth - 1``."""
+        key = (z.id, depth)
+        ring = self._rings.get(key)
         if ring is None:
             gm = self.maps[z.level]
-            area = {gm.index(*c) for c in z.area}
-            ring = frozenset(j for i in area for j in gm.step_to[i][1:5] if j >= 0 and j not in area)
-            self._rings[z.id] = ring
+            seen = {gm.index(*c) for c in z.area}
+            ring = frozenset(seen)
+            for _ in range(depth):
+                ring = frozenset(j for i in ring for j in gm.step_to[i][1:5] if j >= 0 and j not in seen)
+                seen |= ring
+            if not ring and depth > 1:
+                ring = self._ring(z, depth - 1)
+            self._rings[key] = ring
         return ring
 
     def _agent_moves(self, given: Mapping[str, Action], tick: int) -> dict[str, Action]:

@@ -264,3 +264,35 @@ def test_agents_wait_outside_a_zone_whose_seats_are_taken_instead_of_crowding_it
         if len(crossed) == 4:
             break
     assert crossed == {"w0", "w1", "w2", "w3"}
+
+
+def test_an_agent_waits_two_cells_outside_a_full_zone_leaving_its_entrance_free() -> None:
+    # two people stand in the bridge zone's west end, off its trigger cells: it does not start, and its
+    # two seats are theirs. An agent coming for it waits two cells out, never next to the zone (where
+    # those coming out step), and goes in once they have walked off
+    town = TownWorld(TOWN, 3, npcs=False)
+    zone = TOWN.zones["bridge_north"]
+    spots = {"ann": (36, 7), "bea": (36, 9)}  # in the zone, west of its west_end trigger
+    for pid in spots:
+        town.join(pid, spawn="square", quest=None)
+    for _ in range(200):
+        town.step({pid: town.step_toward(pid, c) for pid, c in spots.items()})
+    assert {pid: town.people[pid].cell for pid in spots} == spots and not town.occurrences()
+    town.add_agent("wes", kind="reactive", routine=["bridge_north", _walk("ground", 62, 8)], spawn="square")
+
+    def steps_out(cell: tuple[int, int]) -> int:
+        return min(abs(cell[0] - x) + abs(cell[1] - y) for x, y in zone.area)
+
+    waited = []
+    for _ in range(150):
+        town.step({})
+        waited.append(town.people["wes"].cell)
+    assert all(steps_out(c) >= 2 for c in waited)  # it never stood next to the zone
+    assert steps_out(waited[-1]) == 2 and waited[-10:] == [waited[-1]] * 10  # it waits two cells out
+    events: list = []
+    for _ in range(400):  # they walk off, west; wes crosses
+        events += town.step({pid: town.step_toward(pid, (30, 8 + 6 * (pid == "bea"))) for pid in spots})
+        if any(e.type == "errand_done" and e.person == "wes" and e.zone == "bridge_north" for e in events):
+            break
+    started = [e for e in events if e.type == "occurrence_started" and e.zone == "bridge_north"]
+    assert started and "wes" in started[0].cast
