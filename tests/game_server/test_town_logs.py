@@ -8,6 +8,7 @@ import asyncio
 import contextlib
 import io
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -19,13 +20,15 @@ from comity.cli import main as comity
 from game_server.replay import verify_town_log
 from game_server.session_log import read_log
 from game_server.town.town_log import read_town_log
+from scenarios.town import load_town
 
 BAKERY_DOOR = (21, 11)
 
 
 @pytest.fixture(scope="module")
 def town_run(tmp_path_factory) -> Path:
-    """A town run: ann walks into the bakery and plays its occurrence out, bob stays; then the server stops."""
+    """A town run: ann walks into the bakery and plays its occurrence out, bob stays, the town's NPCs go about
+    their routines (their occurrences are logged too); then the server stops."""
     tmp = tmp_path_factory.mktemp("town")
 
     async def main():
@@ -36,9 +39,17 @@ def town_run(tmp_path_factory) -> Path:
             pid = wa["player_id"]
             await walk_to(server, a, pid, BAKERY_DOOR, lambda m: m["zone"] is not None and m["zone"]["seat"])
 
-            async def played_out():
-                while server.host.town.occurrences() or not server.host.occurrence_logs:
-                    await asyncio.sleep(0.02)
+            async def played_out():  # until the log of ann's occurrence is written
+                seen = 0
+                while True:
+                    logs = server.host.occurrence_logs
+                    for log in logs[seen:]:
+                        h = read_log(log).header
+                        seated = [s["participant"] for s in h["seats"].values()]
+                        if h["conditions"]["zone"] == "bakery" and pid in seated:
+                            return
+                    seen = len(logs)
+                    await asyncio.sleep(0.05)
 
             await asyncio.wait_for(played_out(), 6 * TIMEOUT)
             for ws in (a, b):
@@ -53,25 +64,34 @@ def town_run(tmp_path_factory) -> Path:
 
 def test_the_town_log_is_chained_and_records_joins_occurrences_chat_positions_and_leaves(town_run):
     town = read_town_log(town_run / "town.jsonl")
-    assert town.raw.chain.ok and town.raw.footer["reason"] == "shutdown" and town.raw.footer["occurrences"] == 1
+    footer = town.raw.footer
+    assert town.raw.chain.ok and footer["reason"] == "shutdown"
+    assert footer["occurrences"] == len(town.occurrence_logs) >= 1
     h = town.header
     assert h["town"] == "harbour" and h["tick_hz"] == 4 and h["positions_every"] == 4 and len(h["content_hash"]) == 64
     kinds = [e["event"]["type"] for e in town.events]
-    assert kinds.count("joined") == 2 and kinds.count("left") == 2
+    npcs = load_town("harbour").npcs
+    assert kinds.count("joined") == 2 + len(npcs) and kinds.count("agent_added") == len(npcs)
+    assert kinds.count("left") == 2
     assert kinds.index("occurrence_started") < kinds.index("occurrence_ended")
     assert [c["text"] for c in town.chat] == ["see you"]
     assert all(p["tick"] % 4 == 0 for p in town.positions[:-1]) and len(town.positions) >= 3
     assert town.positions[-1]["tick"] == town.raw.footer["ticks"]
-    ended = next(e["event"] for e in town.events if e["event"]["type"] == "occurrence_ended")
-    assert town.occurrence_logs == (town_run / ended["log"],)
+    ended = [e["event"] for e in town.events if e["event"]["type"] == "occurrence_ended"]
+    assert town.occurrence_logs == tuple(town_run / e["log"] for e in ended)
 
 
 def test_each_occurrence_log_is_todays_format_and_verifies_and_analyzes(town_run, capsys):
-    (occ,) = read_town_log(town_run / "town.jsonl").occurrence_logs
-    log = read_log(occ)
-    assert log.header["scenario"] == "queue" and log.header["conditions"]["zone"] == "bakery"
-    assert "p1" in [s["participant"] for s in log.header["seats"].values()]
-    assert comity(["replay", "--verify", str(occ)]) == 0
+    logs = read_town_log(town_run / "town.jsonl").occurrence_logs
+    ann = [
+        occ
+        for occ in logs
+        if read_log(occ).header["conditions"]["zone"] == "bakery"
+        and "p1" in [s["participant"] for s in read_log(occ).header["seats"].values()]
+    ]
+    assert len(ann) == 1 and read_log(ann[0]).header["scenario"] == "queue"
+    for occ in logs:  # ann's, and those of the NPCs' routines
+        assert comity(["replay", "--verify", str(occ)]) == 0
     assert comity(["analyze", str(town_run)]) == 0
     out = capsys.readouterr().out
     assert "queue" in out
@@ -80,7 +100,8 @@ def test_each_occurrence_log_is_todays_format_and_verifies_and_analyzes(town_run
 def test_replay_verifies_the_town_log_and_plays_the_whole_town_back(town_run, capsys):
     path = town_run / "town.jsonl"
     rep = verify_town_log(path)
-    assert rep.ok and rep.chain == "verified" and len(rep.occurrences) == 1 and rep.occurrences[0].ok
+    n = read_town_log(path).raw.footer["occurrences"]
+    assert rep.ok and rep.chain == "verified" and len(rep.occurrences) == n and all(o.ok for o in rep.occurrences)
     assert comity(["replay", "--verify", str(path)]) == 0
     assert "ok, town log hash chain intact" in capsys.readouterr().out
     assert comity(["replay", "--plain", "--speed", "0", str(path)]) == 0
@@ -90,7 +111,7 @@ def test_replay_verifies_the_town_log_and_plays_the_whole_town_back(town_run, ca
     assert len(frames) == len(read_town_log(path).positions)
     text = "\n".join(out)
     assert "p1 joined (person)" in text and "bakery #0 (queue) started: p1 as" in text and "bob: see you" in text
-    assert "active bakery#0" in text
+    assert re.search(r"active [a-z_#0-9 ]*bakery#", text)
 
 
 def test_the_playback_screen_draws_every_level_with_everyone(town_run):
@@ -104,7 +125,8 @@ def test_the_playback_screen_draws_every_level_with_everyone(town_run):
     assert any(x.startswith("ground: lift_ground") for x in lines) and any(
         x.startswith("upper: lift_upper") for x in lines
     )
-    assert sum(x.count("P") for x in lines[1:43]) == 2  # ann and bob on the ground floor
+    people = [p for p in pb.current()["people"] if p["level"] == "ground" and p["role"] == "person"]
+    assert sum(x.count("P") for x in lines[1:43]) == len(people) >= 2  # ann, bob (and a town person)
 
 
 def test_a_tampered_or_cut_town_log_is_caught(town_run, tmp_path, capsys):

@@ -20,6 +20,7 @@ from websockets.exceptions import ConnectionClosed
 from game_server.replay import verify_log
 from game_server.session_log import read_log
 from game_server.town.town_log import read_town_log
+from scenarios.town import load_town
 
 BAKERY_DOOR = (21, 11)
 
@@ -37,7 +38,9 @@ def test_two_clients_see_each_other_and_the_per_encounter_server_still_refuses_l
             assert (w, h) == (61, 21) and x0 <= st["pos"][0] < x0 + w and y0 <= st["pos"][1] < y0 + h
             bob = next(n for n in st["nearby"] if n["id"] == wb["player_id"])
             assert bob["name"] == "bob" and bob["dist"] == 1 and bob["where"] == "1 east"
-            assert st["zone"] is None and st["quest"] is None
+            quest = st["quest"]  # a person joining is given one of the town's quests
+            assert st["zone"] is None and quest is not None and not quest["done"]
+            assert quest["text"] in {q.text for q in load_town("harbour").quests.values()}
             st_b = await state_of(b, lambda m: any(n["name"] == "ann" for n in m["nearby"]))
             assert st_b["you"] == wb["player_id"]
             await a.close()
@@ -106,8 +109,8 @@ def test_leaving_mid_occurrence_hands_the_seat_on_and_the_occurrence_log_replays
                 while True:
                     await asyncio.wait_for(a.recv(), TIMEOUT)
 
-            async def ended():
-                while server.host.town.occurrences():
+            async def ended():  # the bakery's occurrence (the town's NPCs have theirs elsewhere)
+                while "bakery" in server.host.town.occurrences():
                     await asyncio.sleep(0.05)
 
             await asyncio.wait_for(ended(), 6 * TIMEOUT)
@@ -115,16 +118,24 @@ def test_leaving_mid_occurrence_hands_the_seat_on_and_the_occurrence_log_replays
         run_dir = next((tmp_path / "logs").glob("town-harbour-*"))
         town = read_town_log(run_dir / "town.jsonl")
         assert town.raw.chain.ok and town.raw.footer is not None
-        kinds = [e["event"]["type"] for e in town.events]
-        assert kinds[:2] == ["joined", "occurrence_started"] and "left" in kinds and "occurrence_ended" in kinds
-        left = next(e["event"] for e in town.events if e["event"]["type"] == "left")
-        assert left["person"] == pid and left["zone"] == "bakery"
-        assert len(town.occurrence_logs) == 1 and town.occurrence_logs[0].parent == run_dir
-        occ = read_log(town.occurrence_logs[0])
+        evs = [e["event"] for e in town.events]
+        mine = [
+            e
+            for e in evs
+            if e["type"] in ("joined", "left")
+            and e["person"] == pid
+            or e["type"] in ("occurrence_started", "occurrence_ended")
+            and e["zone"] == "bakery"
+        ]
+        assert [e["type"] for e in mine] == ["joined", "occurrence_started", "left", "occurrence_ended"]
+        assert pid in mine[1]["cast"] and mine[2]["zone"] == "bakery"
+        bakery = [p for p in town.occurrence_logs if read_log(p).header["conditions"]["zone"] == "bakery"]
+        assert len(bakery) == 1 and bakery[0].parent == run_dir and run_dir / mine[3]["log"] == bakery[0]
+        occ = read_log(bakery[0])
         assert occ.header["conditions"]["zone"] == "bakery"
         assert [s["participant"] for s in occ.header["seats"].values() if s["participant"]] == [pid]
         assert any(r["kind"] == "seat" and r["event"] == "bye" for r in occ.records)
-        assert verify_log(town.occurrence_logs[0]).ok
+        assert verify_log(bakery[0]).ok
 
     run(main())
 
