@@ -169,6 +169,18 @@ def _wrap(lines: Iterable[str], width: int) -> list[str]:
     return out
 
 
+def _log_window(log: list[str], width: int, rows: int) -> list[str]:
+    """The log lines shown in ``rows`` rows: the newest, except that a ``look`` answer that came last
+    and does not fit is shown from its title down (a small terminal cuts its end, not its head)."""
+    recent = _wrap(log[-rows:], width)
+    last = next((i for i in range(len(log) - 1, -1, -1) if log[i].startswith("[look] ")), None)
+    if last is not None and all(x.startswith("  ") for x in log[last + 1 :]):
+        look = _wrap(log[last:], width)
+        if len(look) > rows:
+            return look[:rows]
+    return recent[-rows:]
+
+
 def render_town_screen(model: TownModel, width: int, height: int, *, prompt: str | None = None) -> list[str]:
     """The whole town screen: map window and panel, the log, the status line.
 
@@ -204,8 +216,7 @@ def render_town_screen(model: TownModel, width: int, height: int, *, prompt: str
     log_rows = body_rows - len(top) - 1
     lines = top + ["-" * width]
     if log_rows > 0:
-        recent = _wrap(list(model.log)[-log_rows:], width)[-log_rows:]
-        lines += [_fit(m, width) for m in recent]
+        lines += [_fit(m, width) for m in _log_window(list(model.log), width, log_rows)]
     while len(lines) < body_rows:
         lines.append(" " * width)
     return lines[:body_rows] + bottom

@@ -69,3 +69,17 @@ def test_typed_lines_say_emote_or_look():
     assert typed_message("hello") == protocol.Say("hello")
     assert typed_message("/me waves") == protocol.Emote("waves")
     assert typed_message(" /look ") == protocol.Look()
+
+
+def test_a_long_look_on_a_small_terminal_shows_its_title_and_newer_lines_scroll_it_away():
+    m = _model()
+    here = "\n".join(f"Here: person {i}, 1 east" for i in range(9))
+    text = "harbour, ground: the square\nExits: north, south\n" + here
+    m.apply(protocol.Description(8, "harbour, ground: the square", text, (), (), (), ()))
+    lines = render_town_screen(m, 80, 24)
+    start = next(i for i, x in enumerate(lines) if x.startswith("[look] harbour, ground: the square"))
+    assert lines[start + 1].strip() == "Exits: north, south"  # its head, in order, cut at the bottom
+    assert "person 8" not in "\n".join(lines)
+    m.apply(protocol.Chat("p2", "bob", "say", "hello again", 9))
+    lines = render_town_screen(m, 80, 24)
+    assert "bob: hello again" in lines[-2] and "person 8" in "\n".join(lines)  # the newest, at the bottom
