@@ -103,6 +103,7 @@ def build_town_server(
     if zone is not None:  # fail now, not at the first occurrence
         build_controller(extras, ControllerContext(next(iter(zone.scenario.world.seats)), zone.scenario))
     world = TownWorld(spec, seed, extras=extras)
+    world.warm_up()  # every NPC kind's policy for every zone solved (or read from the cache) before the first tick
     config = TownHostConfig(
         tick_hz=tick_hz,
         view=view,
