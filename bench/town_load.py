@@ -2,8 +2,8 @@
 
 One command, prints a table::
 
-    .venv/bin/python bench/town_load.py                          # 200 clients, 20 NPCs, 10 Hz, 20 s
-    .venv/bin/python bench/town_load.py --clients 50 200 --npcs 20 --seconds 30
+    .venv/bin/python bench/town_load.py                          # 200 clients, 20 town NPCs, 10 Hz, 20 s
+    .venv/bin/python bench/town_load.py --clients 50 100 200 --town-npcs 20 --seconds 30
 
 For each N it writes a bench copy of the shipped harbour town under ``out/`` (room
 for everyone: ``max_people`` raised, and cells spread over the ground floor's open
@@ -12,11 +12,13 @@ reading order; see :func:`bench_town`), starts ``comity serve
 --town`` on it in a subprocess (``--tick-hz``, no per-address limits, a tick trace),
 and starts the clients in another: N websocket clients that walk (half of them
 *people*, who change direction every two seconds, half *bots*, who move every half
-second) and M *NPC clients*: clients joined with role ``npc`` (with the server's NPC
-secret) that wander every tick. (The NPCs are scripted clients because the town
-world cannot yet drive NPCs itself on this branch: when ``TownWorld.add_agent`` is
-there, the NPCs the town file declares are added by the town and counted in the
-"town NPCs" column.) Walkers go into zones and start occurrences as people do.
+second) and, with ``--npcs M``, M *NPC clients*: clients joined with role ``npc``
+(with the server's NPC secret) that wander every tick. The town's own NPCs
+(``--town-npcs``, default 20: the town file's five and copies of them, same kinds
+pogsmdp/pomdp/reactive/scripted and routines) are driven by the town itself: they
+walk their errands with the path planner and play their seats with their solved
+policies (warmed up before the first tick). Walkers go into zones and start
+occurrences as people do.
 
 Measured as ``bench/load.py`` does, with its code (its lean websocket client, its
 stall meter and its classification of late ticks): the server and the stall meter
@@ -56,13 +58,15 @@ SECRET = "town-bench-npc-secret-0123"
 MOVES = ("north", "south", "east", "west")
 
 
-def bench_town(out: Path, capacity: int) -> Path:
+def bench_town(out: Path, capacity: int, npcs: int = 0) -> Path:
     """A copy of the shipped harbour town with room for ``capacity`` people, spread out (written under ``out``).
 
     A town joins people only at its spawn's cells, in reading order, so the bench
     makes every third cell of every third row of the ground floor's open street
     (outside every zone) a cell of the spawn ``square``: the crowd starts spread over
-    the whole town rather than packed in one place. ``max_people`` is raised.
+    the whole town rather than packed in one place. ``max_people`` is raised. When
+    ``npcs`` is more than the town file's NPCs, copies of them (same kind and routine,
+    ``courier_2`` ...) are added, spawning on the square, until the town drives ``npcs``.
     """
     from scenarios.town import TOWNS_DIR, load_town
 
@@ -82,9 +86,38 @@ def bench_town(out: Path, capacity: int) -> Path:
                 cells[x] = "s"
         lines[rows_at + y] = " " * indent + "".join(cells)
         y += 1
+    lines += _npc_copies(lines, npcs)
     path = out / "harbour_bench.yaml"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _npc_copies(lines: list[str], total: int) -> list[str]:
+    """Lines of the ``npcs:`` entries (the town file's last section) copied until there are ``total``."""
+    start = next(i for i, line in enumerate(lines) if line.rstrip() == "npcs:") + 1
+    blocks: list[list[str]] = []
+    for line in lines[start:]:
+        if re.match(r"^  [a-z_]+:\s*$", line):
+            blocks.append([line])
+        elif blocks and (line.startswith("    ") or not line.strip()):
+            blocks[-1].append(line)
+        elif line.strip() and not line.startswith(" "):
+            break
+    extra: list[str] = []
+    n = len(blocks)
+    for k in range(max(0, total - n)):
+        block = blocks[k % n]
+        copy = k // n + 2
+        name = block[0].strip().rstrip(":")
+        for line in block:
+            if line is block[0]:
+                line = f"  {name}_{copy}:"
+            elif line.strip().startswith("name:"):
+                line = f"{line.rstrip()} {copy}"
+            elif line.strip().startswith("spawn:"):
+                line = line[: line.index("spawn:")] + "spawn: square"
+            extra.append(line)
+    return extra
 
 
 # ---------------------------------------------------------------------- the clients
@@ -222,23 +255,17 @@ def _window_ticks(trace: str, t0: float, t1: float) -> list[tuple[float, float]]
 
 
 def _town_npcs(run_dir: Path) -> int:
-    """NPCs the town itself added (``joined`` events with role ``npc`` before any client joined)."""
+    """NPCs the town itself drives (its ``agent_added`` events)."""
     logs = sorted(run_dir.glob("town-*/town.jsonl"))
     if not logs:
         return 0
-    n = 0
-    for line in logs[-1].read_text().splitlines():
-        if '"kind":"event"' in line and '"type":"joined"' in line:
-            rec = json.loads(line)["event"]
-            if rec.get("role") == "npc" and not re.fullmatch(r"p\d+", str(rec.get("person", ""))):
-                n += 1
-    return n
+    return sum(1 for line in logs[-1].read_text().splitlines() if '"type":"agent_added"' in line)
 
 
 def _one(n: int, args: argparse.Namespace) -> dict:
     out = Path(args.out)
     log_dir = tempfile.mkdtemp(prefix=f"comity-town-load-{n}-", dir=out)
-    town = bench_town(Path(log_dir), n + args.npcs + 16)
+    town = bench_town(Path(log_dir), n + args.npcs + args.town_npcs + 16, args.town_npcs)
     server_cpus, client_cpus = load._cores() if args.pin else (None, None)
     trace = str(Path(log_dir) / "ticks.txt")
     server, port = _start_server(town, args.hz, log_dir, trace, server_cpus)
@@ -311,7 +338,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its table (``--json``: the rows as JSON)."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--clients", type=int, nargs="+", default=[200], help="websocket clients (people and bots)")
-    parser.add_argument("--npcs", type=int, default=20, help="NPC clients (role npc)")
+    parser.add_argument("--town-npcs", type=int, default=20, help="NPCs the town drives (its file's and copies)")
+    parser.add_argument("--npcs", type=int, default=0, help="NPC clients (websocket clients with role npc)")
     parser.add_argument("--hz", type=float, default=10.0, help="town ticks a second")
     parser.add_argument("--seconds", type=float, default=20.0, help="measurement window")
     parser.add_argument("--warmup", type=float, default=3.0)
@@ -327,7 +355,11 @@ def main(argv: list[str] | None = None) -> int:
     Path(args.out).mkdir(parents=True, exist_ok=True)
     rows = []
     for n in args.clients:
-        print(f"running the town with {n} clients and {args.npcs} NPC clients...", file=sys.stderr, flush=True)
+        print(
+            f"running the town with {n} clients, {args.town_npcs} town NPCs and {args.npcs} NPC clients...",
+            file=sys.stderr,
+            flush=True,
+        )
         rows.append(_one(n, args))
     if args.json:
         print(json.dumps(rows, indent=2))

@@ -166,6 +166,7 @@ class TownHost:
         self.run_dir: Path | None = None
         self.town_log: TownLog | None = None
         self.occurrence_logs: list[Path] = []
+        self._rows: dict[str, tuple[str, ...]] | None = None
         self.joins = 0
         self.closed = False
         self._task: asyncio.Task[None] | None = None
@@ -269,6 +270,12 @@ class TownHost:
         self._tell("joined", pid=pid, name=hello.name)
         return pid, token
 
+    def _level_rows(self) -> dict[str, tuple[str, ...]]:
+        """Every level's static map rows (:func:`gm_rows`), built once (a crowd joining asks for them each)."""
+        if self._rows is None:
+            self._rows = {name: tuple(gm_rows(self.town, name)) for name in self.town.town.levels}
+        return self._rows
+
     def welcome(self, pid: str) -> str:
         """The ``town_welcome`` frame for ``pid``."""
         town = self.town
@@ -278,7 +285,7 @@ class TownHost:
                 self.people[pid].token,
                 town.town.name,
                 self.tick_hz,
-                {name: tuple(gm_rows(town, name)) for name in town.town.levels},
+                self._level_rows(),
                 (self.view.width, self.view.height),
                 self.view.near_radius,
                 self.view.chat_radius,

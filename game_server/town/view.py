@@ -86,25 +86,26 @@ class _LevelIndex:
         self.ents = ents
         self.xs = np.fromiter((e.cell[0] for e in ents), dtype=np.int32, count=len(ents))
         self.ys = np.fromiter((e.cell[1] for e in ents), dtype=np.int32, count=len(ents))
+        self.xs_list = [e.cell[0] for e in ents]
+        self.ys_list = [e.cell[1] for e in ents]
         order = sorted(range(len(ents)), key=lambda j: ents[j].id)
         self.rank = np.empty(len(ents), dtype=np.int32)
         self.rank[order] = np.arange(len(ents), dtype=np.int32)
         self.pos_of = {e.id: j for j, e in enumerate(ents)}
         self._encoded: list[str] | None = None
-        self._heads: dict[str, str] = {}
+        self._heads: list[str | None] = [None] * len(ents)
 
     def inside(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         """Indices of the entities inside the rectangle ``[x0, x1] x [y0, y1]``."""
         xs, ys = self.xs, self.ys
         return np.flatnonzero((xs >= x0) & (xs <= x1) & (ys >= y0) & (ys <= y1))
 
-    def near_head(self, e: _Ent) -> str:
-        """The fixed part of ``e``'s ``nearby`` entry (``"id":..,"name":..,"role":..,"glyph":..``), once a tick."""
-        head = self._heads.get(e.id)
+    def near_head(self, j: int) -> str:
+        """The fixed part of entity ``j``'s ``nearby`` entry (its id, name, role and glyph), encoded once a tick."""
+        head = self._heads[j]
         if head is None:
-            head = self._heads[e.id] = _dump({"id": e.id, "name": e.name, "role": e.role, "glyph": glyph_of(e.role)})[
-                1:-1
-            ]
+            e = self.ents[j]
+            head = self._heads[j] = _dump({"id": e.id, "name": e.name, "role": e.role, "glyph": glyph_of(e.role)})[1:-1]
         return head
 
     def encoded(self) -> list[str]:
@@ -175,6 +176,11 @@ class TownView:
                     self._region_at.setdefault((level, x, y), name)
         self._objects: dict[str, dict[str, Any]] = {}
         self._extras_goal: dict[str, str] = {}
+        self._objs_json: dict[tuple[tuple[str, str], ...], str] = {}
+        self._quests_json: dict[tuple[str, str, bool], str] = {}
+        self._strs_json: dict[str, str] = {}
+        #: whether everyone within the near radius is always inside one's viewport (see :meth:`viewport`)
+        self._near_in_view = near_radius <= (width - 1) // 2 and near_radius <= (height - 1) // 2
 
     # ------------------------------------------------------------ the tick's index
 
@@ -205,6 +211,7 @@ class TownView:
             by_level.setdefault(e.level, []).append(e)
         self._by_id = by_id
         self._levels = {level: _LevelIndex(es) for level, es in by_level.items()}
+        self._objs_json = {}
 
     def _within(self, level: str, x0: int, y0: int, x1: int, y1: int) -> list[_Ent]:
         """Every indexed entity on ``level`` inside the rectangle ``[x0, x1] x [y0, y1]``, in index order."""
@@ -339,8 +346,10 @@ class TownView:
         """:meth:`state` as JSON text (an object, the same as ``json.dumps(state(pid))`` decodes to), built fast.
 
         A crowd's states are the server's main cost, so each entity (and each
-        ``nearby`` entry's fixed part) is encoded once a tick and a state is put
-        together from those pieces.
+        ``nearby`` entry's fixed part, each quest, each set of objects in a view) is
+        encoded once a tick and a state is put together from those pieces; when the
+        near square fits in the viewport, the near are found among the viewport's
+        entities.
 
         Raises:
             KeyError: if ``pid`` is not in the town.
@@ -350,21 +359,64 @@ class TownView:
         x1, y1 = x0 + w - 1, y0 + h - 1
         idx = self._levels[level]
         enc = idx.encoded()
-        ents = ",".join([enc[j] for j in idx.inside(x0, y0, x1, y1)])
+        inside = idx.inside(x0, y0, x1, y1)
+        ents = ",".join([enc[j] for j in inside.tolist()])
         px, py = p.cell
+        r = self.near_radius
+        if self._near_in_view:
+            cand = inside
+        else:
+            cand = idx.inside(px - r, py - r, px + r, py + r)
+        d = np.maximum(np.abs(idx.xs[cand] - px), np.abs(idx.ys[cand] - py))
+        keep = (d <= r) & (cand != idx.pos_of[pid])
+        cand, d = cand[keep], d[keep]
+        order = np.lexsort((idx.rank[cand], d))[:MAX_NEARBY]
         near = []
-        for d, _i, e in self.nearest(pid, self.near_radius, MAX_NEARBY):
-            near.append(f'{{{idx.near_head(e)},"dist":{d},"where":"{direction(e.cell[0] - px, e.cell[1] - py)}"}}')
-        objs = self.objects_in(level, x0, y0, x1, y1)
+        xs, ys, head = idx.xs_list, idx.ys_list, idx.near_head
+        for j, dj in zip(cand[order].tolist(), d[order].tolist(), strict=True):
+            near.append(f'{{{head(j)},"dist":{dj},"where":"{direction(xs[j] - px, ys[j] - py)}"}}')
+        objs = self._objects_json(level, x0, y0, x1, y1)
         zone = self.zone_info(pid) if p.zone is not None or (level, px, py) in self._zone_at else None
-        quest = self.quest(pid)
-        dump = _dump
+        quest = self._quest_json(pid)
         return (
-            f'{{"tick":{self.town.tick},"you":{dump(pid)},"level":{dump(level)},"pos":[{px},{py}],'
-            f'"view":[{x0},{y0},{w},{h}],"objects":{dump(objs) if objs else "[]"},"nearby":[{",".join(near)}],'
-            f'"zone":{"null" if zone is None else dump(zone)},"quest":{"null" if quest is None else dump(quest)},'
+            f'{{"tick":{self.town.tick},"you":{self._str_json(pid)},"level":{self._str_json(level)},"pos":[{px},{py}],'
+            f'"view":[{x0},{y0},{w},{h}],"objects":{objs},"nearby":[{",".join(near)}],'
+            f'"zone":{"null" if zone is None else _dump(zone)},"quest":{quest},'
             f'"entities":[{ents}]}}'
         )
+
+    def _str_json(self, text: str) -> str:
+        """A string as JSON, each one encoded once."""
+        out = self._strs_json.get(text)
+        if out is None:
+            if len(self._strs_json) > 65536:
+                self._strs_json.clear()
+            out = self._strs_json[text] = _dump(text)
+        return out
+
+    def _objects_json(self, level: str, x0: int, y0: int, x1: int, y1: int) -> str:
+        """:meth:`objects_in` as JSON, encoded once a tick for each set of objects."""
+        objs = self.objects_in(level, x0, y0, x1, y1)
+        if not objs:
+            return "[]"
+        key = tuple((o["zone"], o["id"]) for o in objs)
+        text = self._objs_json.get(key)
+        if text is None:
+            text = self._objs_json[key] = _dump(objs)
+        return text
+
+    def _quest_json(self, pid: str) -> str:
+        """:meth:`quest` as JSON (``null`` for none), each distinct quest line encoded once."""
+        q = self.quest(pid)
+        if q is None:
+            return "null"
+        key = (q["text"], q["step"], q["done"])
+        text = self._quests_json.get(key)
+        if text is None:
+            if len(self._quests_json) > 4096:
+                self._quests_json.clear()
+            text = self._quests_json[key] = _dump(q)
+        return text
 
     # ------------------------------------------------------------ look
 
