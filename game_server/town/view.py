@@ -21,6 +21,7 @@ their states (``the lift_door (door) is open, closes in 3 s``), and the zones ne
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from typing import Any, Final
@@ -38,11 +39,17 @@ Cell = tuple[int, int]
 _DIRS: Final = ((Action.NORTH, "north"), (Action.SOUTH, "south"), (Action.EAST, "east"), (Action.WEST, "west"))
 
 
+def _dump(value: Any) -> str:
+    """Compact JSON, as the protocol writes it."""
+    return json.dumps(value, separators=(",", ":"), ensure_ascii=False)
+
+
 def glyph_of(role: str) -> str:
     """The glyph an entity of ``role`` is drawn with: ``P`` person, ``N`` NPC, ``x`` an occurrence's extra."""
     return {"person": "P", "npc": "N"}.get(role, "x")
 
 
+@functools.lru_cache(maxsize=4096)
 def direction(dx: int, dy: int) -> str:
     """Where ``(dx, dy)`` lies, in words: ``here``, ``3 north``, ``2 south, 5 east``."""
     parts = []
@@ -79,21 +86,32 @@ class _LevelIndex:
         self.ents = ents
         self.xs = np.fromiter((e.cell[0] for e in ents), dtype=np.int32, count=len(ents))
         self.ys = np.fromiter((e.cell[1] for e in ents), dtype=np.int32, count=len(ents))
+        self.xs_list = [e.cell[0] for e in ents]
+        self.ys_list = [e.cell[1] for e in ents]
         order = sorted(range(len(ents)), key=lambda j: ents[j].id)
         self.rank = np.empty(len(ents), dtype=np.int32)
         self.rank[order] = np.arange(len(ents), dtype=np.int32)
         self.pos_of = {e.id: j for j, e in enumerate(ents)}
         self._encoded: list[str] | None = None
+        self._heads: list[str | None] = [None] * len(ents)
 
     def inside(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
         """Indices of the entities inside the rectangle ``[x0, x1] x [y0, y1]``."""
         xs, ys = self.xs, self.ys
         return np.flatnonzero((xs >= x0) & (xs <= x1) & (ys >= y0) & (ys <= y1))
 
+    def near_head(self, j: int) -> str:
+        """The fixed part of entity ``j``'s ``nearby`` entry (its id, name, role and glyph), encoded once a tick."""
+        head = self._heads[j]
+        if head is None:
+            e = self.ents[j]
+            head = self._heads[j] = _dump({"id": e.id, "name": e.name, "role": e.role, "glyph": glyph_of(e.role)})[1:-1]
+        return head
+
     def encoded(self) -> list[str]:
         """Each entity's JSON (:meth:`_Ent.to_dict`), encoded once."""
         if self._encoded is None:
-            self._encoded = [json.dumps(e.to_dict(), separators=(",", ":"), ensure_ascii=False) for e in self.ents]
+            self._encoded = [_dump(e.to_dict()) for e in self.ents]
         return self._encoded
 
 
@@ -158,6 +176,11 @@ class TownView:
                     self._region_at.setdefault((level, x, y), name)
         self._objects: dict[str, dict[str, Any]] = {}
         self._extras_goal: dict[str, str] = {}
+        self._objs_json: dict[tuple[tuple[str, str], ...], str] = {}
+        self._quests_json: dict[tuple[str, str, bool], str] = {}
+        self._strs_json: dict[str, str] = {}
+        #: whether everyone within the near radius is always inside one's viewport (see :meth:`viewport`)
+        self._near_in_view = near_radius <= (width - 1) // 2 and near_radius <= (height - 1) // 2
 
     # ------------------------------------------------------------ the tick's index
 
@@ -188,6 +211,7 @@ class TownView:
             by_level.setdefault(e.level, []).append(e)
         self._by_id = by_id
         self._levels = {level: _LevelIndex(es) for level, es in by_level.items()}
+        self._objs_json = {}
 
     def _within(self, level: str, x0: int, y0: int, x1: int, y1: int) -> list[_Ent]:
         """Every indexed entity on ``level`` inside the rectangle ``[x0, x1] x [y0, y1]``, in index order."""
@@ -319,17 +343,80 @@ class TownView:
         return {**self._rest(pid, level, x0, y0, w, h), "entities": ents}
 
     def state_json(self, pid: str) -> str:
-        """:meth:`state` as JSON text (an object), built fast for a crowd: each entity is encoded once a tick.
+        """:meth:`state` as JSON text (an object, the same as ``json.dumps(state(pid))`` decodes to), built fast.
+
+        A crowd's states are the server's main cost, so each entity (and each
+        ``nearby`` entry's fixed part, each quest, each set of objects in a view) is
+        encoded once a tick and a state is put together from those pieces; when the
+        near square fits in the viewport, the near are found among the viewport's
+        entities.
 
         Raises:
             KeyError: if ``pid`` is not in the town.
         """
+        p = self.town.people[pid]
         level, x0, y0, w, h = self.viewport(pid)
+        x1, y1 = x0 + w - 1, y0 + h - 1
         idx = self._levels[level]
         enc = idx.encoded()
-        ents = ",".join([enc[j] for j in idx.inside(x0, y0, x0 + w - 1, y0 + h - 1)])
-        body = json.dumps(self._rest(pid, level, x0, y0, w, h), separators=(",", ":"), ensure_ascii=False)
-        return body[:-1] + ',"entities":[' + ents + "]}"
+        inside = idx.inside(x0, y0, x1, y1)
+        ents = ",".join([enc[j] for j in inside.tolist()])
+        px, py = p.cell
+        r = self.near_radius
+        if self._near_in_view:
+            cand = inside
+        else:
+            cand = idx.inside(px - r, py - r, px + r, py + r)
+        d = np.maximum(np.abs(idx.xs[cand] - px), np.abs(idx.ys[cand] - py))
+        keep = (d <= r) & (cand != idx.pos_of[pid])
+        cand, d = cand[keep], d[keep]
+        order = np.lexsort((idx.rank[cand], d))[:MAX_NEARBY]
+        near = []
+        xs, ys, head = idx.xs_list, idx.ys_list, idx.near_head
+        for j, dj in zip(cand[order].tolist(), d[order].tolist(), strict=True):
+            near.append(f'{{{head(j)},"dist":{dj},"where":"{direction(xs[j] - px, ys[j] - py)}"}}')
+        objs = self._objects_json(level, x0, y0, x1, y1)
+        zone = self.zone_info(pid) if p.zone is not None or (level, px, py) in self._zone_at else None
+        quest = self._quest_json(pid)
+        return (
+            f'{{"tick":{self.town.tick},"you":{self._str_json(pid)},"level":{self._str_json(level)},"pos":[{px},{py}],'
+            f'"view":[{x0},{y0},{w},{h}],"objects":{objs},"nearby":[{",".join(near)}],'
+            f'"zone":{"null" if zone is None else _dump(zone)},"quest":{quest},'
+            f'"entities":[{ents}]}}'
+        )
+
+    def _str_json(self, text: str) -> str:
+        """A string as JSON, each one encoded once."""
+        out = self._strs_json.get(text)
+        if out is None:
+            if len(self._strs_json) > 65536:
+                self._strs_json.clear()
+            out = self._strs_json[text] = _dump(text)
+        return out
+
+    def _objects_json(self, level: str, x0: int, y0: int, x1: int, y1: int) -> str:
+        """:meth:`objects_in` as JSON, encoded once a tick for each set of objects."""
+        objs = self.objects_in(level, x0, y0, x1, y1)
+        if not objs:
+            return "[]"
+        key = tuple((o["zone"], o["id"]) for o in objs)
+        text = self._objs_json.get(key)
+        if text is None:
+            text = self._objs_json[key] = _dump(objs)
+        return text
+
+    def _quest_json(self, pid: str) -> str:
+        """:meth:`quest` as JSON (``null`` for none), each distinct quest line encoded once."""
+        q = self.quest(pid)
+        if q is None:
+            return "null"
+        key = (q["text"], q["step"], q["done"])
+        text = self._quests_json.get(key)
+        if text is None:
+            if len(self._quests_json) > 4096:
+                self._quests_json.clear()
+            text = self._quests_json[key] = _dump(q)
+        return text
 
     # ------------------------------------------------------------ look
 
