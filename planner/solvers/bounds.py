@@ -93,13 +93,19 @@ class Sawtooth:
     product in between.
     """
 
-    def __init__(self, corners: np.ndarray, rebuild_every: int = 64) -> None:
+    def __init__(self, corners: np.ndarray, rebuild_every: int = 64, prune: bool = False) -> None:
         """Start with corner values only.
 
         Args:
             corners: ``(S,)`` upper-bound values of the deterministic beliefs.
             rebuild_every: how many points to add between index rebuilds.
+            prune: drop a point once a newer one bounds it at least as tightly at the
+                point's own belief (as SARSOP does). Any subset of points is still an
+                upper bound, and no added point's belief gets a looser bound than the
+                value it was added with, but elsewhere the bound may loosen.
         """
+        self._prune = prune
+        self._dead = 0  # points dropped, still stored until the next rebuild
         self.Vc = np.asarray(corners, dtype=np.float64).copy()
         self.S = self.Vc.shape[0]
         self._indptr = [0]
@@ -109,6 +115,7 @@ class Sawtooth:
         self._values: list[float] = []
         self._lens = np.empty(256, dtype=np.int64)
         self._delta = np.empty(256)
+        self._alive = np.ones(256, dtype=bool)
         self._n = 0
         self._rebuild_every = rebuild_every
         self._indexed = 0  # points covered by the transposed index
@@ -124,14 +131,15 @@ class Sawtooth:
     # ---------------------------------------------------------------- points
     @property
     def n_points(self) -> int:
-        """Number of interpolation points (corners not counted)."""
-        return self._n
+        """Number of interpolation points (corners and dropped points not counted)."""
+        return self._n - self._dead
 
     def points(self) -> tuple[sp.csr_array, np.ndarray]:
-        """The points as a ``(n, S)`` csr matrix and their values ``(n,)``."""
+        """The live points as a ``(n, S)`` csr matrix and their values ``(n,)``."""
         ip = np.asarray(self._indptr, dtype=np.int64)
         m = sp.csr_array((self._data[: self._nnz], self._indices[: self._nnz], ip), shape=(self._n, self.S))
-        return m, np.asarray(self._values)
+        alive = self._alive[: self._n]
+        return sp.csr_array(m[np.flatnonzero(alive)]), np.asarray(self._values)[alive]
 
     def add(self, belief: np.ndarray, value: float) -> None:
         """Add a point ``(belief, value)``; a deterministic belief lowers a corner instead.
@@ -159,6 +167,9 @@ class Sawtooth:
         if self._n >= self._lens.shape[0]:
             self._lens = np.resize(self._lens, 2 * self._lens.shape[0])
             self._delta = np.resize(self._delta, 2 * self._delta.shape[0])
+            alive = np.ones(2 * self._alive.shape[0], dtype=bool)
+            alive[: self._n] = self._alive[: self._n]
+            self._alive = alive
         self._lens[self._n] = k
         self._delta[self._n] = min(0.0, value - float(self.Vc[supp] @ belief[supp]))
         self._recent[self._n - self._indexed, supp] = 1.0
@@ -170,10 +181,95 @@ class Sawtooth:
                 self._ind = ind = W
             ind[self._n, supp] = 1.0
         self._n += 1
+        if self._prune and self._n > 1:
+            self._drop_dominated(self._n - 1, supp, belief[supp], float(value))
         if self._n - self._indexed >= self._rebuild_every:
             self._rebuild()
 
+    def _drop_dominated(self, new: int, supp: np.ndarray, bs: np.ndarray, value: float) -> None:
+        """Mark dead the older points where the new point ``(bs on supp, value)`` bounds them as tightly."""
+        d_new = self._delta[new]
+        if d_new >= 0.0:
+            return
+        n = new  # older points only
+        ip = np.asarray(self._indptr[: n + 1], dtype=np.int64)
+        # older points whose support contains the new one's
+        if self._ind is not None:
+            cnt = self._ind[:n, supp].sum(axis=1)
+            cand = np.flatnonzero(cnt == supp.size)
+        else:
+            cand = self._containing(supp, n)
+        cand = cand[self._delta[cand] < 0.0]
+        if cand.size == 0:
+            return
+        inv = np.zeros(self.S)
+        inv[supp] = 1.0 / bs
+        lens = self._lens[cand]
+        offs = np.zeros(lens.size, dtype=np.int64)
+        np.cumsum(lens[:-1], out=offs[1:])
+        flat = np.arange(int(lens.sum())) - np.repeat(offs - ip[cand], lens)
+        cols, data = self._indices[flat], self._data[flat]
+        r = data * inv[cols]
+        r[r == 0.0] = np.inf  # states outside the new point's support
+        phi = np.minimum.reduceat(r, offs)
+        base = np.add.reduceat(data * self.Vc[cols], offs)
+        vals = np.asarray(self._values)[cand]
+        dead = cand[base + phi * d_new <= vals - 1e-12]
+        if dead.size:
+            self._delta[dead] = 0.0  # never the minimum: a dead point changes no query
+            self._alive[dead] = False
+            self._dead += dead.size
+
+    def _containing(self, supp: np.ndarray, n: int) -> np.ndarray:
+        """The points among the first ``n`` whose support contains ``supp``, by the index."""
+        ni = min(self._indexed, n)
+        out: list[np.ndarray] = []
+        if ni:
+            pp = self._pt_ptr
+            L = pp[supp + 1] - pp[supp]
+            total = int(L.sum())
+            if total:
+                offs = np.zeros(L.size, dtype=np.int64)
+                np.cumsum(L[:-1], out=offs[1:])
+                flat = np.arange(total) - np.repeat(offs - pp[supp], L)
+                cnt = np.bincount(self._pt_ids[flat], minlength=ni)
+                out.append(np.flatnonzero(cnt == supp.size))
+        if n > ni:
+            cntr = self._recent[: n - ni, supp].sum(axis=1)
+            out.append(np.flatnonzero(cntr == supp.size) + ni)
+        return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+
+    def _compact(self) -> None:
+        """Remove the dead points from storage (before an index rebuild)."""
+        n = self._n
+        alive = self._alive[:n].copy()
+        ip = np.asarray(self._indptr, dtype=np.int64)
+        lens = np.diff(ip)
+        keep_entries = np.repeat(alive, lens)
+        idx = self._indices[: self._nnz][keep_entries]
+        dat = self._data[: self._nnz][keep_entries]
+        m = idx.size
+        self._indices[:m] = idx
+        self._data[:m] = dat
+        self._nnz = m
+        kl = lens[alive]
+        self._indptr = [0, *np.cumsum(kl).tolist()]
+        self._values = [v for v, a in zip(self._values, alive, strict=True) if a]
+        k = int(alive.sum())
+        self._lens[:k] = kl
+        self._delta[:k] = self._delta[:n][alive]
+        self._alive[:k] = True
+        self._alive[k:] = True
+        if self._ind is not None:
+            self._ind[:k] = self._ind[:n][alive]
+            self._ind[k:n] = 0.0
+        self._n = k
+        self._dead = 0
+        self._indptr_arr = np.asarray(self._indptr, dtype=np.int64)
+
     def _rebuild(self) -> None:
+        if self._dead:
+            self._compact()
         n = self._n
         ip = np.asarray(self._indptr, dtype=np.int64)
         self._indptr_arr = ip
@@ -191,7 +287,7 @@ class Sawtooth:
         ip = np.asarray(self._indptr, dtype=np.int64)
         prod = self.Vc[self._indices[: self._nnz]] * self._data[: self._nnz]
         dots = np.add.reduceat(prod, ip[:-1])
-        self._delta[: self._n] = np.minimum(0.0, np.asarray(self._values) - dots)
+        self._delta[: self._n] = np.minimum(0.0, np.asarray(self._values) - dots) * self._alive[: self._n]
 
     # ---------------------------------------------------------------- queries
     def query(self, Q: sp.csr_array) -> np.ndarray:

@@ -254,7 +254,7 @@ class SARSOPSolver:
         # Start-up bounds get a share of the time: both are valid whenever they stop.
         lb_set = _Lower(AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit))
         lower = lb_set.work
-        upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0))
+        upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0), prune=True)
         b0 = prep.initial
         history: list[tuple[float, float, float | None]] = []
         history.append((time.perf_counter() - t0, lower.value(b0), upper.value(b0)))

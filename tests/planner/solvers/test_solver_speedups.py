@@ -110,6 +110,32 @@ def test_sawtooth_matches_the_formula(S):
     np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10)
 
 
+@pytest.mark.parametrize("S", [12, 400])
+def test_pruned_sawtooth_drops_points_but_bounds_every_added_point_by_its_value(S):
+    rng = np.random.default_rng(S + 1)
+    Vc = rng.random(S) * 10
+    full, pruned = Sawtooth(Vc, rebuild_every=8), Sawtooth(Vc, rebuild_every=8, prune=True)
+    pts, vals = [], []
+    base = rng.random(S) * (rng.random(S) < 0.3)
+    base[0] = 1.0
+    for i in range(60):
+        b = base + 0.2 * rng.random(S) * (base > 0)  # one support: later points can dominate earlier ones
+        b /= b.sum()
+        v = float(Vc @ b) - 1.0 - 0.05 * i - rng.random()
+        full.add(b, v)
+        pruned.add(b, v)
+        pts.append(b)
+        vals.append(v)
+    assert pruned.n_points < full.n_points == 60
+    P = sp.csr_array(np.vstack(pts))
+    at_points = pruned.query(P)
+    assert np.all(at_points <= np.asarray(vals) + 1e-9)  # no added point lost its bound
+    Q = sp.csr_array(rng.random((20, S)) * (base > 0))
+    assert np.all(pruned.query(Q) >= full.query(Q) - 1e-9)  # a subset of points: never below the full set
+    live, live_vals = pruned.points()
+    assert live.shape[0] == pruned.n_points == live_vals.size
+
+
 def test_sarsop_returns_within_its_time_limit_on_a_model_with_slow_start_up_bounds():
     m = rocksample(5, 5, rng=np.random.default_rng(0))
     start = time.perf_counter()
