@@ -51,10 +51,9 @@ class AlphaSet:
         """Start from ``alphas`` ``(K, S)`` with their ``actions`` ``(K,)`` and ``kids`` ``(K, Z)`` (none: ``-1``)."""
         alphas = np.atleast_2d(np.asarray(alphas, dtype=np.float64))
         K, S = alphas.shape
-        cap = max(64, 2 * K)
+        cap = _capacity(K)
         self.S = S
-        self.GT = np.full((S, cap), PAD)
-        self.GT[:, :K] = alphas.T
+        self.GT = _padded(alphas.T, cap)
         self.actions = np.zeros(cap, dtype=np.int64)
         self.actions[:K] = actions
         width = 1 if kids is None else max(1, np.shape(kids)[1])
@@ -71,9 +70,8 @@ class AlphaSet:
         """Make room for ``need`` columns and successor rows ``width`` wide."""
         cap = self.GT.shape[1]
         if need > cap:
-            cap = max(2 * self.K, need)
-            GT = np.full((self.S, cap), PAD)
-            GT[:, : self.K] = self.GT[:, : self.K]
+            cap = _capacity(need)
+            GT = _padded(self.GT[:, : self.K], cap)
             acts = np.zeros(cap, dtype=np.int64)
             acts[: self.K] = self.actions[: self.K]
             self.GT, self.actions = GT, acts
@@ -154,9 +152,8 @@ class AlphaSet:
         """
         columns = self.closure(columns) if closed else np.unique(np.asarray(columns, dtype=np.int64))
         n = columns.size
-        cap = max(64, 2 * n)
-        GT = np.full((self.S, cap), PAD)
-        GT[:, :n] = self.GT[:, columns]
+        cap = _capacity(n)
+        GT = _padded(self.GT[:, columns], cap)
         acts = np.zeros(cap, dtype=np.int64)
         acts[:n] = self.actions[columns]
         where = np.full(self.K, -1, dtype=np.int64)
@@ -194,6 +191,21 @@ class AlphaSet:
     def policy(self, action_names: tuple[str, ...] = ()) -> AlphaVectorPolicy:
         """The alpha vectors as a policy."""
         return AlphaVectorPolicy(self.GT[:, : self.K].T.copy(), self.actions[: self.K].copy(), action_names)
+
+
+def _capacity(n: int) -> int:
+    """Columns to allocate for ``n`` vectors: products read the padded columns too, so
+    the slack is a quarter (a doubling wasted half of every product)."""
+    return max(64, n + max(16, n // 4))
+
+
+def _padded(cols: np.ndarray, cap: int) -> np.ndarray:
+    """``(S, cap)``: ``cols`` ``(S, n)`` then :data:`PAD` columns (only those are filled)."""
+    S, n = cols.shape
+    GT = np.empty((S, cap))
+    GT[:, :n] = cols
+    GT[:, n:] = PAD
+    return GT
 
 
 def _rowmax(B: np.ndarray | sp.csr_array, GT: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -110,8 +110,10 @@ class _Lower:
             kids = work.kids[new]
             self.graph.add_many(work.GT[:, new].T, work.actions[new], np.where(kids >= 0, self.where[kids], -1))
         where = np.concatenate([self.where[:n_old], np.arange(start, self.graph.K)])
-        work.keep(chosen, closed=False)
-        self.work, self.where = work, where[np.unique(chosen)]
+        chosen = np.unique(chosen)
+        if chosen.size < work.K:
+            work.keep(chosen, closed=False)
+        self.work, self.where = work, where[chosen]
         if 2 * self._graph_size < self.graph.K:
             self.collect()
 
