@@ -110,8 +110,10 @@ class _Lower:
             kids = work.kids[new]
             self.graph.add_many(work.GT[:, new].T, work.actions[new], np.where(kids >= 0, self.where[kids], -1))
         where = np.concatenate([self.where[:n_old], np.arange(start, self.graph.K)])
-        work.keep(chosen, closed=False)
-        self.work, self.where = work, where[np.unique(chosen)]
+        chosen = np.unique(chosen)
+        if chosen.size < work.K:
+            work.keep(chosen, closed=False)
+        self.work, self.where = work, where[chosen]
         if 2 * self._graph_size < self.graph.K:
             self.collect()
 
@@ -254,7 +256,7 @@ class SARSOPSolver:
         # Start-up bounds get a share of the time: both are valid whenever they stop.
         lb_set = _Lower(AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit))
         lower = lb_set.work
-        upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0))
+        upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0), prune=True)
         b0 = prep.initial
         history: list[tuple[float, float, float | None]] = []
         history.append((time.perf_counter() - t0, lower.value(b0), upper.value(b0)))
