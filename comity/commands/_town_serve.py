@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Mapping
 from typing import Any, TextIO
 
 __all__ = ["add_town_arguments", "build_town_server", "parse_view", "town_console"]
@@ -67,6 +68,7 @@ def build_town_server(
     fsync_every: int = 0,
     limits: dict[str, Any] | None = None,
     tick_trace: str | None = None,
+    kinds: Mapping[str, str] | None = None,
 ) -> Any:
     """Load a town and build its :class:`~game_server.town.server.TownServer` (not started).
 
@@ -75,10 +77,13 @@ def build_town_server(
         tick_hz: town ticks a second on the wall clock (default: the town's ``tick_hz``).
         extras: who plays the seats of an occurrence nobody in the town takes.
         limits: :class:`~game_server.server.ServerConfig` fields (``npc_secret``, ``hello_rate`` ...).
+        kinds: controller names replacing the town file's kinds of some NPCs (by NPC id),
+            e.g. ``{"courier": "pogsmdp:solver=perseus,max_iterations=8"}``.
 
     Raises:
         ScenarioError: if the town file (or a zone's scenario) is wrong.
         ValueError: for a bad number (naming the option) or an unknown extras controller.
+        game_server.town.world.TownError: if ``kinds`` names an NPC the town has not.
     """
     from game_server.controllers import ControllerContext, build_controller
     from game_server.server import ServerConfig
@@ -102,7 +107,7 @@ def build_town_server(
     zone = next(iter(spec.zones.values()), None)
     if zone is not None:  # fail now, not at the first occurrence
         build_controller(extras, ControllerContext(next(iter(zone.scenario.world.seats)), zone.scenario))
-    world = TownWorld(spec, seed, extras=extras)
+    world = TownWorld(spec, seed, extras=extras, kinds=kinds)
     world.warm_up()  # every NPC kind's policy for every zone solved (or read from the cache) before the first tick
     config = TownHostConfig(
         tick_hz=tick_hz,

@@ -46,17 +46,19 @@ def step_beliefs(prep: Prepared, beliefs: np.ndarray, actions: np.ndarray, rng: 
     Returns:
         ``(N, S)`` posteriors after the sampled observations.
     """
-    Z, S = prep.Z, prep.S
+    Z = prep.Z
     out = np.empty_like(beliefs)
     for a in np.unique(actions):
         idx = np.flatnonzero(actions == a)
-        C = prep.children_many(sp.csr_array(beliefs[idx]), int(a)).toarray().reshape(idx.size, Z, S)
-        p = C.sum(axis=2)  # (n, Z)
+        n = idx.size
+        C = prep.children_many(sp.csr_array(beliefs[idx]), int(a))  # (n*Z, S), kept sparse
+        row = np.repeat(np.arange(n * Z), np.diff(C.indptr))
+        p = np.bincount(row, weights=C.data, minlength=n * Z).reshape(n, Z)  # P(o | b_n, a)
         cum = np.cumsum(p, axis=1)
-        u = rng.random(idx.size) * cum[:, -1]
+        u = rng.random(n) * cum[:, -1]
         o = np.minimum((cum < u[:, None]).sum(axis=1), Z - 1)
-        rows = C[np.arange(idx.size), o]
-        out[idx] = rows / rows.sum(axis=1, keepdims=True)
+        pick = np.arange(n) * Z + o
+        out[idx] = C[pick].toarray() / p[np.arange(n), o][:, None]
     return out
 
 

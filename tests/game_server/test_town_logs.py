@@ -26,7 +26,7 @@ BAKERY_DOOR = (21, 11)
 
 
 @pytest.fixture(scope="module")
-def town_run(tmp_path_factory) -> Path:
+def town_run(tmp_path_factory, town_plans) -> Path:
     """A town run: ann walks into the bakery and plays its occurrence out, bob stays, the town's NPCs go about
     their routines (their occurrences are logged too); then the server stops."""
     tmp = tmp_path_factory.mktemp("town")

@@ -12,6 +12,7 @@ import asyncio
 import contextlib
 import json
 
+import pytest
 from serverkit import NPC_SECRET, TIMEOUT, run
 from townkit import join, recv_until, running_town, send, state_of, url, walk_to
 from websockets.asyncio.client import connect
@@ -21,6 +22,8 @@ from game_server.replay import verify_log
 from game_server.session_log import read_log
 from game_server.town.town_log import read_town_log
 from scenarios.town import load_town
+
+pytestmark = pytest.mark.usefixtures("town_plans")  # the NPCs' plans are solved before the servers start
 
 BAKERY_DOOR = (21, 11)
 

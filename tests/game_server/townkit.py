@@ -15,16 +15,20 @@ from websockets.asyncio.client import ClientConnection, connect
 
 @contextlib.asynccontextmanager
 async def running_town(tmp_path: Path | None, **kw: Any) -> AsyncIterator[Any]:
-    """A started town server (harbour, 50 ticks a second) on a free loopback port; stopped on exit."""
+    """A started town server (harbour, 50 ticks a second, its planning NPCs with small solves) on a free
+    loopback port; stopped on exit."""
     from comity.commands._town_serve import build_town_server
+    from tests.conftest import quick_town_kinds
 
     limits = {"npc_secret": NPC_SECRET, **kw.pop("limits", {})}
+    town = kw.pop("town", "harbour")
     server = build_town_server(
-        kw.pop("town", "harbour"),
+        town,
         port=0,
         log_dir=None if tmp_path is None else str(tmp_path / "logs"),
         tick_hz=kw.pop("tick_hz", 50.0),
         limits=limits,
+        kinds=kw.pop("kinds", quick_town_kinds(town)),
         **kw,
     )
     await server.start()

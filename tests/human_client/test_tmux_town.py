@@ -18,14 +18,20 @@ import pytest
 from test_tmux_client import _has, _kill, _tmux, _wait_for
 from websockets.sync.client import connect
 
-pytestmark = pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed")
+pytestmark = [
+    pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed"),
+    pytest.mark.usefixtures("town_plans"),  # the NPCs' plans are solved before the server starts
+]
 
 
 def _start_town(tmp_path: Path):
     from comity.commands._town_serve import build_town_server
     from comity.commands.play import LocalServer
+    from tests.conftest import quick_town_kinds
 
-    server = build_town_server(port=0, log_dir=str(tmp_path), tick_hz=10.0, limits={"hello_rate": 0})
+    server = build_town_server(
+        port=0, log_dir=str(tmp_path), tick_hz=10.0, limits={"hello_rate": 0}, kinds=quick_town_kinds()
+    )
     local = LocalServer(server)
     return server, local, local.start()
 
