@@ -232,3 +232,42 @@ def test_a_dropped_client_comes_back_with_its_token_within_the_grace(tmp_path):
             assert wa["player_id"] not in server.host.town.people
 
     run(main())
+
+
+def test_a_person_in_the_npc_seat_plays_it_from_their_client_and_the_log_says_so(tmp_path):
+    # `comity client --role npc --secret S` in a town: a person joined as an NPC is cast by the
+    # NPC triggers (the bakery door's `who: npc`) into the scenario's NPC seat and plays it move by move
+    async def main():
+        async with running_town(tmp_path, tick_hz=100.0) as server:
+            ws, w = await join(server, "nina", role="npc", secret=NPC_SECRET)
+            pid = w["player_id"]
+            st = await walk_to(server, ws, pid, BAKERY_DOOR, lambda m: m["zone"] is not None and m["zone"]["seat"])
+            assert st["zone"]["id"] == "bakery" and st["zone"]["seat"] == "npc_0"
+            start, moved = tuple(st["pos"]), False
+            for action in ("north", "north", "east", "west", "south") * 4:
+                await send(ws, type="act", action=action)
+                st = await state_of(ws)
+                if st["zone"] is None or not st["zone"]["seat"]:
+                    break
+                moved = moved or tuple(st["pos"]) != start
+            assert moved  # their moves drive the seat
+            await send(ws, type="bye")  # the seat goes on under an extra's controller; the log keeps who began it
+
+            async def logged():
+                seen = 0
+                while True:
+                    logs = server.host.occurrence_logs
+                    for log in logs[seen:]:
+                        if read_log(log).header["seats"]["npc_0"]["participant"] == pid:
+                            return log
+                    seen = len(logs)
+                    await asyncio.sleep(0.05)
+
+            log = await asyncio.wait_for(logged(), 6 * TIMEOUT)
+            occ = read_log(log)
+            assert occ.header["seats"]["npc_0"]["role"] == "npc"  # the scenario's NPC seat, begun by nina
+            changes = [r for r in occ.records if r["kind"] == "seat"]
+            assert [(r["seat"], r["event"]) for r in changes] == [("npc_0", "bye")]  # her client, until she left
+            assert verify_log(log).ok
+
+    run(main())
