@@ -29,6 +29,11 @@ the machine freezing (the virtual machine paused by its host, seen by the
 quarter period; "net %" is the share of ticks late and not explained. State latency
 is the client's receipt time minus the server's tick time stamped in the state.
 Memory is the server's resident set at the end of the window (and its peak).
+"tick ms" is the server's mean wall-clock time inside a tick over the whole run (its
+town log's footer): beside "srv cpu%" it shows when the server was waiting for a CPU
+(a tick busy most of its period on a third of a core: other processes' share, which
+their nice values do not lower across sessions when the kernel groups tasks by
+session, ``/proc/sys/kernel/sched_autogroup_enabled``).
 """
 
 from __future__ import annotations
@@ -262,6 +267,15 @@ def _town_npcs(run_dir: Path) -> int:
     return sum(1 for line in logs[-1].read_text().splitlines() if '"type":"agent_added"' in line)
 
 
+def _tick_busy_ms(run_dir: Path) -> float | None:
+    """The server's mean wall-clock milliseconds inside a tick (its town log footer), or ``None``."""
+    logs = sorted(run_dir.glob("town-*/town.jsonl"))
+    lines = logs[-1].read_text().splitlines() if logs else []
+    rec = json.loads(lines[-1]) if lines and '"kind":"footer"' in lines[-1] else {}
+    timing = rec.get("timing") or {}
+    return 1000 * timing["busy_s"] / timing["ticks"] if timing.get("ticks") else None
+
+
 def _one(n: int, args: argparse.Namespace) -> dict:
     out = Path(args.out)
     log_dir = tempfile.mkdtemp(prefix=f"comity-town-load-{n}-", dir=out)
@@ -329,6 +343,7 @@ def _one(n: int, args: argparse.Namespace) -> dict:
         net_late_pct=100 * (late - explained) / max(1, len(ticks)) if fifo else None,
         meter_policy=rec.policy,
         town_npcs=_town_npcs(Path(log_dir)),
+        tick_busy_ms=_tick_busy_ms(Path(log_dir)),
         **load._stall_summary(rec.stalls, w0, w1),
     )
     return result
@@ -372,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"{'clients':>7} {'NPC cl.':>7} {'town NPCs':>9} {'joined':>6} {'ticks':>6} {'of':>5} {'late %':>7} "
         f"{'net %':>6} {'p50 ms':>7} {'p99 ms':>7} {'states/s':>9} {'of':>6} {'srv cpu%':>8} {'cli cpu%':>8} "
-        f"{'srv MB':>7} {'peak MB':>7} {'errors':>6}"
+        f"{'srv MB':>7} {'peak MB':>7} {'errors':>6} {'tick ms':>7}"
     )
     for r in rows:
         net = "-" if r["net_late_pct"] is None else f"{r['net_late_pct']:.2f}"
@@ -380,7 +395,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['clients']:7d} {r['npc_clients']:7d} {r['town_npcs']:9d} {r['joined']:6d} {r['ticks']:6d} "
             f"{r['expected_ticks']:5d} {r['late_pct']:7.2f} {net:>6} {r['p50_ms']:7.1f} {r['p99_ms']:7.1f} "
             f"{r['states_per_s']:9.0f} {r['expected_per_s']:6.0f} {r['server_cpu_pct']:8.0f} "
-            f"{r['client_cpu_pct']:8.0f} {r['server_rss_mb']:7.0f} {r['server_peak_mb']:7.0f} {r['errors']:6d}"
+            f"{r['client_cpu_pct']:8.0f} {r['server_rss_mb']:7.0f} {r['server_peak_mb']:7.0f} {r['errors']:6d} "
+            f"{'-' if r['tick_busy_ms'] is None else format(r['tick_busy_ms'], '7.1f'):>7}"
         )
     print(f"platform stalls in each window (stall meter at {rows[0]['meter_policy']} priority):")
     for r in rows:

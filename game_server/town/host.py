@@ -379,7 +379,8 @@ class TownHost:
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()
         self.schedule.begin(loop.time())
-        trace = open(self.config.tick_trace, "a", buffering=1 << 16) if self.config.tick_trace else None  # noqa: SIM115
+        # line-buffered: a server killed mid-run (a bench's) keeps its trace up to the last tick
+        trace = open(self.config.tick_trace, "a", buffering=1) if self.config.tick_trace else None  # noqa: SIM115
         try:
             await self._ticks(loop, trace)
         finally:
