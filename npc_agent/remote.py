@@ -200,6 +200,12 @@ class RemoteNPC:
                         raise _NoSeat(msg.message)
                     if isinstance(msg, protocol.Error) and self.welcome is None:
                         raise ValueError(f"the server refused the NPC: {msg.code}: {msg.message}")
+                    if isinstance(msg, protocol.TownWelcome):
+                        raise ValueError(
+                            f"the server hosts the town {msg.town!r}, not one {self.scenario.name!r} encounter: "
+                            "comity npc plays one encounter's NPC seat; the town drives its own NPCs, and a "
+                            "client joins one as an NPC with comity client --role npc --secret SECRET"
+                        )
                     if isinstance(msg, protocol.Welcome):
                         if msg.scenario != self.scenario.name:
                             raise ValueError(f"the server plays {msg.scenario!r}, not {self.scenario.name!r}")

@@ -78,6 +78,24 @@ def test_remote_npc_refuses_a_server_running_another_scenario(tmp_path, npc_cach
         asyncio.run(serve_and(tmp_path, play))
 
 
+def test_remote_npc_refuses_a_town_server_saying_how_to_join_a_town_as_an_npc(tmp_path, npc_cache):
+    from comity.commands._town_serve import build_town_server
+    from scenarios.loader import load_scenario
+
+    async def main():
+        server = build_town_server("harbour", port=0, log_dir=None, limits={"npc_secret": SECRET})
+        await server.start()
+        try:
+            url = f"ws://127.0.0.1:{server.port}"
+            npc = RemoteNPC(url, load_scenario("queue"), ReactiveController("npc_0"), secret=SECRET)
+            return await asyncio.wait_for(npc.run(), 6 * TIMEOUT)
+        finally:
+            await server.stop()
+
+    with pytest.raises(ValueError, match="hosts the town 'harbour'.*--role npc"):
+        asyncio.run(main())
+
+
 def test_comity_npc_process_takes_the_npc_seat(tmp_path, npc_cache):
     async def play(url):
         env = {**os.environ, "COMITY_CACHE": str(npc_cache.root)}
