@@ -296,3 +296,24 @@ def test_an_agent_waits_two_cells_outside_a_full_zone_leaving_its_entrance_free(
             break
     started = [e for e in events if e.type == "occurrence_started" and e.zone == "bridge_north"]
     assert started and "wes" in started[0].cast
+
+
+def test_every_policy_kind_plays_the_npc_seats_of_its_errands_in_one_town() -> None:
+    # a study assigns kinds per NPC: the four policy kinds in one town, each cast into the NPC seat of
+    # the encounters its routine walks into, with its own kind, and back to its routine after
+    small = ":time_limit=2,precision=0.5"  # small solves (cached): the assertions do not depend on their quality
+    kinds = {"courier": "mdp", "ferryman": "pomdp" + small, "baker": "pogsmdp" + small, "grocer_boy": "reactive"}
+    town = TownWorld(TOWN, 5, kinds=kinds)
+    town.warm_up()
+    played: dict[str, set[str]] = {n: set() for n in kinds}
+    done: set[str] = set()
+    for _ in range(1500):
+        done |= {e.person for e in town.step({}) if e.type == "errand_done" and e.zone is not None}
+        for r in town.records:
+            for seat in r.seats.values():
+                if seat["participant"] in kinds and seat["role"] == "npc":
+                    played[seat["participant"]].add(seat["kind"])
+        if all(played.values()):
+            break
+    assert played == {n: {k} for n, k in kinds.items()}
+    assert done >= set(kinds)  # each did a zone errand of its routine and walked on
