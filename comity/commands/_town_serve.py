@@ -31,11 +31,35 @@ def add_town_arguments(parser: argparse.ArgumentParser) -> None:
         help="people one address may have in the town at once (0: no limit; default 16)",
     )
     g.add_argument(
+        "--npc-kinds",
+        default=None,
+        metavar="ID=KIND,...",
+        help="replace town NPCs' kinds (a study): pogsmdp, pomdp, mdp, reactive, scripted:..., or a client kind "
+        "(person, remote, client) that a connection holds: comity client --role npc --secret S --name ID",
+    )
+    g.add_argument(
         "--tick-trace",
         default=None,
         metavar="FILE",
         help="append each town tick's start time and lateness to FILE (for bench/town_load.py)",
     )
+
+
+def parse_npc_kinds(text: str | None) -> dict[str, str]:
+    """``"courier=remote,baker=mdp"`` -> ``{"courier": "remote", "baker": "mdp"}`` (``None``: none).
+
+    Raises:
+        ValueError: naming ``--npc-kinds`` for an entry that is not ``ID=KIND``.
+    """
+    out: dict[str, str] = {}
+    for part in (text or "").split(","):
+        if not part.strip():
+            continue
+        npc, sep, kind = part.partition("=")
+        if not sep or not npc.strip() or not kind.strip():
+            raise ValueError(f"--npc-kinds {text!r}: use ID=KIND,ID=KIND (e.g. courier=remote,baker=mdp)")
+        out[npc.strip()] = kind.strip()
+    return out
 
 
 def parse_view(text: str) -> tuple[int, int]:
@@ -67,6 +91,7 @@ def build_town_server(
     fsync_every: int = 0,
     limits: dict[str, Any] | None = None,
     tick_trace: str | None = None,
+    kinds: dict[str, str] | None = None,
 ) -> Any:
     """Load a town and build its :class:`~game_server.town.server.TownServer` (not started).
 
@@ -75,16 +100,19 @@ def build_town_server(
         tick_hz: town ticks a second on the wall clock (default: the town's ``tick_hz``).
         extras: who plays the seats of an occurrence nobody in the town takes.
         limits: :class:`~game_server.server.ServerConfig` fields (``npc_secret``, ``hello_rate`` ...).
+        kinds: town NPC id -> kind, replacing the town file's (``TownWorld(kinds=)``); an NPC of
+            a client kind is held by a connection that joins as an NPC with its id as name.
 
     Raises:
         ScenarioError: if the town file (or a zone's scenario) is wrong.
-        ValueError: for a bad number (naming the option) or an unknown extras controller.
+        ValueError: for a bad number (naming the option), an unknown extras controller or NPC
+            (or an unknown kind) in ``kinds``.
     """
     from game_server.controllers import ControllerContext, build_controller
     from game_server.server import ServerConfig
     from game_server.town.host import TownHost, TownHostConfig
     from game_server.town.server import TownServer
-    from game_server.town.world import TownWorld
+    from game_server.town.world import TownError, TownWorld
     from scenarios.town import load_town
 
     if not 0 <= port <= 65535:
@@ -102,7 +130,10 @@ def build_town_server(
     zone = next(iter(spec.zones.values()), None)
     if zone is not None:  # fail now, not at the first occurrence
         build_controller(extras, ControllerContext(next(iter(zone.scenario.world.seats)), zone.scenario))
-    world = TownWorld(spec, seed, extras=extras)
+    try:
+        world = TownWorld(spec, seed, extras=extras, kinds=kinds)
+    except TownError as exc:
+        raise ValueError(f"--npc-kinds: {exc}") from None
     world.warm_up()  # every NPC kind's policy for every zone solved (or read from the cache) before the first tick
     config = TownHostConfig(
         tick_hz=tick_hz,

@@ -386,7 +386,7 @@ def _run_study(args: argparse.Namespace) -> int:
 
 def _run_town(args: argparse.Namespace) -> int:
     """``comity serve --town [TOWN.yaml]``: one persistent town."""
-    from comity.commands._town_serve import build_town_server, parse_view
+    from comity.commands._town_serve import build_town_server, parse_npc_kinds, parse_view
     from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
 
@@ -407,6 +407,7 @@ def _run_town(args: argparse.Namespace) -> int:
             fsync_every=args.fsync_every,
             limits=server_limits(args),
             tick_trace=args.tick_trace,
+            kinds=parse_npc_kinds(args.npc_kinds),
         )
     except (ScenarioError, PlannerError, ValueError) as exc:
         return _error(str(exc))

@@ -231,8 +231,14 @@ class TownHost:
 
         Raises:
             JoinError: ``bad_token`` for a token no person holds; ``no_observers`` for role
-                ``observer``; ``too_many_people`` over the per-address limit; ``town_full``
+                ``observer``; ``npc_taken`` for a town NPC of a client kind another
+                connection holds; ``too_many_people`` over the per-address limit; ``town_full``
                 when the town is full (or the spawn is taken); ``shutting_down`` after close.
+
+        A hello with role ``npc`` (the server checked its secret) whose name is the id of
+        a town NPC of a client kind (``person``, ``remote``, ``client``) holds that NPC:
+        its moves come from this connection (its routine walks it on ticks without one),
+        and when the connection goes the NPC stays in the town on its routine.
         """
         if self.closed:
             raise JoinError("shutting_down", "the town is closing")
@@ -248,6 +254,24 @@ class TownHost:
             return pid, p.token
         if hello.role == "observer":
             raise JoinError("no_observers", "field 'role': a town has no observers; join as a player", "role")
+        agent = self.town.agents.get(hello.name) if hello.role == "npc" else None
+        if agent is not None and agent.client:  # a town NPC of a client kind: this connection holds it
+            if agent.id in self.people:
+                raise JoinError("npc_taken", f"the town NPC {agent.id!r} is held by another connection", "name")
+            token = secrets.token_urlsafe(16)
+            name = self.town.people[agent.id].name
+            self.people[agent.id] = _Person(
+                agent.id, name, token, address, member, _Bucket(self.config.chat_rate, self.config.chat_burst)
+            )
+            self._tokens[token] = agent.id
+            self.joins += 1
+            self._write(
+                "event",
+                self.town.tick,
+                {"type": "npc_held", "tick": self.town.tick, "person": agent.id, "kind": agent.kind},
+            )
+            self._tell("joined", pid=agent.id, name=name)
+            return agent.id, token
         cap = self.config.max_people_per_address
         if cap > 0 and address is not None:
             mine = sum(1 for p in self.people.values() if p.address == address)
@@ -355,6 +379,10 @@ class TownHost:
     def _leave(self, pid: str) -> None:
         p = self.people.pop(pid)
         self._tokens.pop(p.token, None)
+        if pid in self.town.agents:  # a held town NPC stays in the town: its routine walks it again
+            self._write("event", self.town.tick, {"type": "npc_released", "tick": self.town.tick, "person": pid})
+            self._tell("left", pid=pid, name=p.name)
+            return
         try:
             self.town.leave(pid)
         except TownError:  # not in the town any more (cannot happen: the host is the only one to take people out)

@@ -271,3 +271,36 @@ def test_a_person_in_the_npc_seat_plays_it_from_their_client_and_the_log_says_so
             assert verify_log(log).ok
 
     run(main())
+
+
+def test_a_connection_holds_a_town_npc_of_a_client_kind_and_hands_it_back(tmp_path):
+    # comity serve --town --npc-kinds courier=remote: a remote NPC (any client with the NPC secret
+    # and the NPC's id as name) holds the courier; its moves drive it; when it goes the town walks it again
+    async def main():
+        async with running_town(tmp_path, kinds={"courier": "remote"}) as server:
+            town = server.host.town
+            ws, w = await join(server, "courier", role="npc", secret=NPC_SECRET)
+            assert w["type"] == "town_welcome" and w["player_id"] == "courier"
+            assert len(town.people) == len(load_town("harbour").npcs)  # nobody new: it holds the courier
+            _other, refused = await join(server, "courier", role="npc", secret=NPC_SECRET)
+            assert refused["type"] == "error" and refused["code"] == "npc_taken"
+            _bo, baker = await join(server, "baker", role="npc", secret=NPC_SECRET)  # reactive: not to be held
+            assert baker["player_id"] not in town.agents
+            st = await state_of(ws)
+            start, goal = tuple(st["pos"]), (st["pos"][0] + 6, st["pos"][1])  # east: its routine goes north-west
+            seen = []
+            for _ in range(12):
+                action = town.step_toward("courier", goal).name.lower()
+                await send(ws, type="act", action=action)
+                st = await state_of(ws)
+                seen.append(tuple(st["pos"]))
+            assert seen[-1][0] > start[0]  # it went east, where its client sent it
+            await send(ws, type="bye")
+            await ws.wait_closed()
+            await asyncio.sleep(0.3)
+            assert "courier" in town.people and "courier" not in server.host.people  # back on its routine
+        run_dir = next((tmp_path / "logs").glob("town-harbour-*"))
+        kinds = [e["event"]["type"] for e in read_town_log(run_dir / "town.jsonl").events]
+        assert kinds.index("npc_held") < kinds.index("npc_released")
+
+    run(main())
