@@ -48,7 +48,7 @@ def test_the_town_client_follows_the_player_shows_who_is_near_chats_and_looks(tm
     try:
         lines = _wait_for(session, lambda s: _at(s) is not None and _has("harbour - ground (14,20)")(s), "the town")
         assert all(len(x) <= cols for x in lines) and len(lines) <= rows
-        assert _has("Zone: the streets")(lines) and _has("Near: nobody")(lines)
+        assert _has("Zone: the streets")(lines) and _has("Near:")(lines)  # the town's NPCs may be passing by
         map_width = max(len(x.split(" harbour")[0].rstrip()) for x in lines[:3])
         assert map_width >= (61 if cols >= 120 else 50)
         start = _at(lines)
