@@ -84,3 +84,28 @@ def test_the_town_client_follows_the_player_shows_who_is_near_chats_and_looks(tm
     town_log = next(tmp_path.glob("town-harbour-*/town.jsonl"))
     said = [json.loads(x) for x in town_log.read_text().splitlines() if '"kind":"chat"' in x]
     assert [c["text"] for c in said] == ["hi there", "morning bob"]
+
+
+def test_comity_play_town_starts_a_local_town_and_the_client_in_it(tmp_path: Path) -> None:
+    # the user's way in: one command, a local town with its NPCs, the client at 80x24; q ends both
+    session = f"comity-play-town-{time.monotonic_ns()}"
+    logs = tmp_path / "logs"
+    cmd = f"{sys.executable} -m comity play --town --name tess --log-dir {logs}; echo PLAY-EXITED $?; sleep 30"
+    _tmux("new-session", "-d", "-s", session, "-x", "80", "-y", "24", cmd)
+    try:
+        lines = _wait_for(session, _has("harbour - ground"), "the town")
+        assert _at(lines) is not None and _has("Quest:")(lines)  # you, on the map, with a quest
+        _tmux("send-keys", "-t", session, "Down")
+        _wait_for(session, lambda s: _has("harbour - ground")(s) and not _has("(14,20)")(s), "a move")
+        _tmux("send-keys", "-t", session, "q")
+        _wait_for(session, _has("PLAY-EXITED 0"), "comity play to exit")
+    finally:
+        _kill(session)
+    from game_server.town.town_log import read_town_log
+    from scenarios.town import load_town
+
+    town = read_town_log(next(logs.glob("town-harbour-*/town.jsonl")))
+    joined = [e["event"] for e in town.events if e["event"]["type"] == "joined" and e["event"]["role"] == "person"]
+    npcs = set(load_town("harbour").npcs)  # the town's own (the stroller is a scripted person)
+    assert [e["person"] for e in joined if e["person"] not in npcs] == ["p1"]  # tess
+    assert town.raw.chain.ok and town.raw.footer is not None  # the local town was shut down, its log closed
