@@ -38,6 +38,12 @@ Usage::
     nice python bench/people_experiment.py --quick            # a few minutes
     nice python bench/people_experiment.py --cells elevator_0.1,elevator_0.4
     nice python bench/people_experiment.py                    # everything (hours on 2 cores)
+    nice python bench/people_experiment.py --cell-episodes narrow_bridge=100,queue=100   # docs/RESULTS.md
+
+``--cell-episodes`` sets a cell's evaluation episodes (the rest: ``--episodes``); the chunks
+of 50 episodes are cached by their index range, so a shorter run reuses a longer one's
+first chunks and a longer one extends it. The learning curve has one column per cell
+(joint success above, modelled return below), one colour per population.
 """
 
 from __future__ import annotations
@@ -168,14 +174,16 @@ class Runner:
         self.fit_code = code_hash(FIT_CODE)
         self.opts = PlanOptions(time_limit=args.time_limit, max_iterations=args.max_iterations)
         self.played = self.reused = 0
+        self.cell = ""  #: the cell being played (run_cell sets it)
 
     def episodes(self, world_sc: Any, kind: str, plans: dict, plan_key: str, label: str, population: str,
                  pop_hash: str, model_hash: str) -> list[dict[str, Any]]:  # fmt: skip
-        """``args.episodes`` paired episodes of ``kind`` (chunks cached), labelled ``label``."""
+        """The cell's paired episodes of ``kind`` (:meth:`n_episodes`; chunks cached), labelled ``label``."""
         a = self.args
         out: list[dict[str, Any]] = []
-        for start in range(0, a.episodes, CHUNK):
-            stop = min(a.episodes, start + CHUNK)
+        n = self.n_episodes(world_sc)
+        for start in range(0, n, CHUNK):
+            stop = min(n, start + CHUNK)
             key = _key("episodes", kind, plan_key, model_hash, world_sc.content_hash, pop_hash, a.seed, start, stop,
                        self.code)  # fmt: skip
             path = self.cache / f"episodes-{key}.json"
@@ -193,6 +201,11 @@ class Runner:
                 tmp.replace(path)
             out.extend(dict(r, kind=label) for r in chunk)
         return out
+
+    def n_episodes(self, world_sc: Any) -> int:
+        """Evaluation episodes per controller in the cell of ``world_sc``: ``--cell-episodes`` for its
+        cell, else ``--episodes``."""
+        return int(self.args.cell_episodes.get(self.cell, self.args.episodes))
 
     def policy(self, world_sc: Any, model_sc: Any, label: str, population: str, pop_hash: str,
                opts: PlanOptions) -> tuple[list[dict[str, Any]], dict[str, Any]]:  # fmt: skip
@@ -260,7 +273,9 @@ def run_cell(cell: str, population: str, runner: Runner) -> dict[str, Any]:
     sc = load_scenario(name, overrides)
     pop = load_population(population)
     pop.check(sc.world)
-    eval_seeds = {episode_seed(args.seed, i) for i in range(args.episodes)}
+    runner.cell = cell
+    n_eval = runner.n_episodes(sc)
+    eval_seeds = {episode_seed(args.seed, i) for i in range(n_eval)}
     log_seeds = {episode_seed(args.seed + LOG_SEED_OFFSET, i) for i in range(max(args.fit_sizes, default=0))}
     if eval_seeds & log_seeds:  # pragma: no cover - SeedSequence collisions are astronomically rare
         raise RuntimeError("logging and evaluation seeds overlap")
@@ -310,7 +325,7 @@ def run_cell(cell: str, population: str, runner: Runner) -> dict[str, Any]:
     return {
         "cell": cell,
         "population": population,
-        "episodes": args.episodes,
+        "episodes": n_eval,
         "seed": args.seed,
         "summaries": summaries,
         "solves": solves,
@@ -399,40 +414,54 @@ def replot(json_path: Path) -> None:
 
 
 def plot(results: list[dict[str, Any]], path: Path) -> None:
-    """The learning curves: joint success and modelled return against fit episodes, one colour per cell and
-    population (authored and oracle as horizontal references)."""
+    """The learning curves: joint success (top row) and modelled return (bottom row) against the logged
+    episodes a fit used, one column per cell and one colour per population; authored (dotted) and oracle
+    (dashed) as horizontal references in the population's colour."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    for ax, metric, title in ((axes[0], "joint", "joint success"), (axes[1], "modelled_return", "modelled return")):
-        for i, res in enumerate(results):
-            s = res["summaries"]
-            color = f"C{i % 10}"
-            label = f"{res['cell']} / {res['population']}"
-            xs = sorted(int(k[3:]) for k in s if k.startswith("fit") and k[3:].isdigit())
-            if xs:
-                ax.plot(xs, [s[f"fit{n}"][metric] for n in xs], "o-", color=color, label=f"{label} fitted")
-            for ref, style in (("authored", ":"), ("oracle", "--")):
-                if ref in s and math.isfinite(s[ref][metric]):
-                    ax.axhline(s[ref][metric], color=color, linestyle=style, linewidth=1.2, label=f"{label} {ref}")
-        ax.set_xscale("log")
-        ax.set_xlim(20, 450)
-        ax.minorticks_off()
-        ax.set_xticks(list(FIT_SIZES), [str(n) for n in FIT_SIZES])
-        ax.set_xlabel("logged episodes used for the fit")
-        ax.set_title(f"{title} (dotted: authored, dashed: oracle)")
-    if not any(k.startswith("fit") for r in results for k in r["summaries"]):
-        axes[0].text(0.5, 0.5, "no fitted models in this run", ha="center",
-                     va="center", transform=axes[0].transAxes)  # fmt: skip
-    handles, _ = axes[0].get_legend_handles_labels()
+    cells = list(dict.fromkeys(r["cell"] for r in results)) or ["-"]
+    pops = list(dict.fromkeys(r["population"] for r in results))
+    fig, axes = plt.subplots(2, len(cells), figsize=(3.6 * len(cells) + 1, 6.4), squeeze=False)
+    any_fit = False
+    for col, cell in enumerate(cells):
+        for row, (metric, title) in enumerate((("joint", "joint success %"), ("modelled_return", "modelled return"))):
+            ax = axes[row][col]
+            scale = 100.0 if metric == "joint" else 1.0
+            for res in (r for r in results if r["cell"] == cell):
+                s = res["summaries"]
+                color = f"C{pops.index(res['population']) % 10}"
+                xs = sorted(int(k[3:]) for k in s if k.startswith("fit") and k[3:].isdigit())
+                if xs:
+                    any_fit = True
+                    ys = [scale * s[f"fit{n}"][metric] for n in xs]
+                    ax.plot(xs, ys, "o-", color=color, label=res["population"])
+                for ref, style in (("authored", ":"), ("oracle", "--")):
+                    if ref in s and math.isfinite(s[ref][metric]):
+                        ax.axhline(scale * s[ref][metric], color=color, linestyle=style, linewidth=1.0)
+            ax.set_xscale("log")
+            ax.set_xlim(20, 450)
+            ax.minorticks_off()
+            ax.set_xticks(list(FIT_SIZES), [str(n) for n in FIT_SIZES])
+            if row == 0:
+                n = next((r["episodes"] for r in results if r["cell"] == cell), 0)
+                ax.set_title(f"{cell.replace('_', ' ')} ({n} episodes)", fontsize=10)
+            if row == 1:
+                ax.set_xlabel("logged episodes used for the fit")
+            if col == 0:
+                ax.set_ylabel(title)
+    handles, labels = axes[0][0].get_legend_handles_labels()
     if handles:
-        axes[0].legend(fontsize=6, loc="lower right", ncol=2)
-    fig.tight_layout()
+        fig.legend(handles, labels, loc="upper right", fontsize=8, title="fitted (dotted: authored, dashed: oracle)",
+                   title_fontsize=8)  # fmt: skip
+    if not any_fit:
+        axes[0][0].text(0.5, 0.5, "no fitted models in this run", ha="center", va="center",
+                        transform=axes[0][0].transAxes)  # fmt: skip
+    fig.tight_layout(rect=(0, 0, 0.86, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
@@ -443,6 +472,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cells", default=",".join(CELLS), help=f"comma-separated cells (of: {', '.join(CELLS)})")
     ap.add_argument("--populations", default=",".join(POPULATIONS), help="comma-separated populations")
     ap.add_argument("--episodes", type=int, default=300, help="paired evaluation episodes per controller (300)")
+    ap.add_argument("--cell-episodes", default="",
+                    help="per-cell episodes, e.g. narrow_bridge=100,queue=100 (the rest: --episodes)")  # fmt: skip
     ap.add_argument("--seed", type=int, default=12, help="the evaluation run's seed (12)")
     ap.add_argument("--time-limit", type=float, default=3600.0,
                     help="solver seconds per policy, a ceiling (3600: the solves stop at convergence)")  # fmt: skip
@@ -460,6 +491,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         print(f"people_experiment: --fit-sizes {args.fit_sizes!r} is not a list of whole numbers", file=sys.stderr)
         return 2
+    try:
+        pairs = [x.split("=") for x in args.cell_episodes.split(",") if x.strip()]
+        args.cell_episodes = {k.strip(): int(v) for k, v in pairs}
+    except ValueError:
+        print(f"people_experiment: --cell-episodes {args.cell_episodes!r} is not CELL=N,...", file=sys.stderr)
+        return 2
     if args.quick:
         args.cells = "elevator_0.1,elevator_0.4"
         args.episodes = min(args.episodes, 40)
@@ -470,11 +507,17 @@ def main(argv: list[str] | None = None) -> int:
         if c not in CELLS:
             print(f"people_experiment: unknown cell {c!r} (one of: {', '.join(CELLS)})", file=sys.stderr)
             return 2
+    for c in args.cell_episodes:
+        if c not in CELLS or args.cell_episodes[c] < 1:
+            print(f"people_experiment: --cell-episodes: {c}={args.cell_episodes.get(c)} (a cell of: "
+                  f"{', '.join(CELLS)}, at least 1 episode)", file=sys.stderr)  # fmt: skip
+            return 2
     if args.episodes < 1:
         print("people_experiment: --episodes must be at least 1", file=sys.stderr)
         return 2
     runner = Runner(args)
-    print(f"people experiment: cells {', '.join(cells)}; populations {', '.join(pops)}; {args.episodes} episodes; "
+    per = "".join(f", {c} {n}" for c, n in args.cell_episodes.items())
+    print(f"people experiment: cells {', '.join(cells)}; populations {', '.join(pops)}; {args.episodes} episodes{per}; "
           f"solves to convergence (cap {args.max_iterations} stages, {args.time_limit:g} s); "
           f"code {runner.code}")  # fmt: skip
     results = []
