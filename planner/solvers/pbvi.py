@@ -21,6 +21,7 @@ Randomness comes only from ``numpy.random.default_rng(seed)``.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -31,7 +32,15 @@ from planner.solvers.backup import AlphaSet, backup_points
 from planner.solvers.model import Prepared, prepare, require_discounted
 from planner.solvers.result import finish
 
-__all__ = ["PBVISolver", "PerseusSolver", "perseus_stage", "sample_beliefs", "step_beliefs"]
+__all__ = [
+    "PBVISolver",
+    "PerseusSolver",
+    "Stage",
+    "perseus_stage",
+    "perseus_stage_open",
+    "sample_beliefs",
+    "step_beliefs",
+]
 
 
 def step_beliefs(prep: Prepared, beliefs: np.ndarray, actions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -139,11 +148,35 @@ def perseus_stage(
         vectors that its new ones were backed up from (see
         :class:`~planner.solvers.backup.AlphaSet`), so its greedy policy earns its values.
     """
-    work, values, complete, chosen = perseus_stage_open(prep, Bs, lower, vals, rng, batch, deadline)
-    if complete:
-        work.keep(chosen)  # with the old vectors the new ones were built from
-        values = work.values(Bs)
-    return work, values, complete
+    st = perseus_stage_open(prep, Bs, lower, vals, rng, batch, deadline)
+    if st.alphas.shape[0] == 0 and not st.complete:
+        return lower, vals, False
+    work = lower.copy()  # the new vectors go after the old ones, whose columns they name
+    K = work.K
+    work.add_many(st.alphas, st.actions, st.kids)
+    if not st.complete:
+        return work, st.values, False
+    work.keep(np.concatenate([st.old, K + np.arange(st.alphas.shape[0])]))  # with what they were built from
+    return work, work.values(Bs), True
+
+
+@dataclass
+class Stage:
+    """What one Perseus stage found (:func:`perseus_stage_open`).
+
+    The next vector set is ``lower``'s columns ``old`` followed by the new vectors
+    ``alphas`` ``(n, S)`` with their ``actions`` ``(n,)`` and successors ``kids``
+    ``(n, Z)`` (columns of ``lower``); ``values`` ``(N,)`` are its values at the belief
+    set; ``complete`` says whether every belief was improved or kept (otherwise ``old``
+    is every column of ``lower``).
+    """
+
+    alphas: np.ndarray
+    actions: np.ndarray
+    kids: np.ndarray
+    old: np.ndarray
+    values: np.ndarray
+    complete: bool
 
 
 def perseus_stage_open(
@@ -154,32 +187,19 @@ def perseus_stage_open(
     rng: np.random.Generator,
     batch: float = 0.1,
     deadline: float = np.inf,
-) -> tuple[AlphaSet, np.ndarray, bool, np.ndarray]:
-    """One Perseus backup stage over the belief set ``Bs``.
+) -> Stage:
+    """One Perseus backup stage over the belief set ``Bs``, without building the next set.
 
-    Points are drawn at random among those whose value has not improved yet, a batch
-    (fraction ``batch``) at a time, and backed up against ``lower``; a new vector is
-    kept if it improves its own point, else the old best vector of that point is.
-
-    Args:
-        prep: the prepared model.
-        Bs: ``(N, S)`` csr belief set.
-        lower: the current vectors (not modified).
-        vals: ``(N,)`` their values at ``Bs``.
-        rng: the random generator.
-        batch: fraction of the remaining points backed up at once.
-        deadline: a ``time.perf_counter()`` value at which to stop early.
+    As :func:`perseus_stage`, but the new vectors are returned apart from the old ones
+    (no copy of ``lower``: on RockSample(7,8) a copy of the set is 100 MB), and the
+    old vectors are named by column, never pruned to a closure.
 
     Returns:
-        ``(vectors, values, complete, chosen)`` as :func:`perseus_stage`, except that
-        ``vectors`` is ``lower``'s vectors (same columns) followed by the new ones (whose
-        successors are columns of ``lower``), never pruned, and ``chosen`` names the
-        columns best at the points (all of them when ``complete``; ``values`` are then
-        the values of ``chosen`` alone).
+        a :class:`Stage`.
     """
     N = Bs.shape[0]
-    work = lower.copy()  # the new vectors go after the old ones, whose columns they name
-    chosen: list[np.ndarray] = []
+    blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    old: list[np.ndarray] = []
     new_vals = np.full(N, -np.inf)
     todo = np.arange(N)
     while todo.size and time.perf_counter() < deadline:
@@ -187,19 +207,24 @@ def perseus_stage_open(
         pick = rng.choice(todo, size=k, replace=False)
         alphas, acts, bvals, kids = backup_points(prep, Bs[pick], lower)
         good = bvals >= vals[pick] - 1e-12
-        start = work.K
-        work.add_many(*_dedupe(alphas[good], acts[good], kids[good]))
-        cols = np.arange(start, work.K)
+        block = _dedupe(alphas[good], acts[good], kids[good])
+        if block[0].shape[0]:
+            blocks.append(block)
+            new_vals = np.maximum(new_vals, np.asarray(Bs @ block[0].T).max(axis=1))
         if (~good).any():
-            cols = np.concatenate([cols, np.unique(lower.best_columns(Bs[pick[~good]]))])
-        chosen.append(cols)
-        new_vals = np.maximum(new_vals, np.asarray(Bs @ work.GT[:, cols]).max(axis=1))
+            cols = np.unique(lower.best_columns(Bs[pick[~good]]))
+            old.append(cols)
+            new_vals = np.maximum(new_vals, np.asarray(Bs @ lower.GT[:, cols]).max(axis=1))
         todo = np.flatnonzero(new_vals < vals - 1e-12)
-    if not chosen:
-        return work, vals, False, np.arange(work.K)
-    if todo.size == 0:
-        return work, new_vals, True, np.unique(np.concatenate(chosen))
-    return work, np.maximum(vals, new_vals), False, np.arange(work.K)
+    Z = lower.kids.shape[1]
+    if blocks:
+        A_, a_, k_ = (np.concatenate(x) for x in zip(*blocks, strict=True))
+    else:
+        A_, a_, k_ = np.zeros((0, lower.S)), np.zeros(0, dtype=np.int64), np.zeros((0, Z), dtype=np.int64)
+    if todo.size == 0 and (blocks or old):
+        o = np.unique(np.concatenate(old)) if old else np.zeros(0, dtype=np.int64)
+        return Stage(A_, a_, k_, o, new_vals, True)
+    return Stage(A_, a_, k_, np.arange(lower.K), np.maximum(vals, new_vals), False)
 
 
 class _PointBased:

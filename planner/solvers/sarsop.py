@@ -32,7 +32,7 @@ from planner.core.pomdp import POMDP
 from planner.solvers.backup import AlphaSet
 from planner.solvers.bounds import Sawtooth, fib_q
 from planner.solvers.model import Prepared, prepare, require_discounted
-from planner.solvers.pbvi import perseus_stage_open, sample_beliefs
+from planner.solvers.pbvi import Stage, perseus_stage_open, sample_beliefs
 from planner.solvers.result import finish
 
 __all__ = ["SARSOPSolver"]
@@ -77,43 +77,106 @@ class _BeliefSet:
         return self._csr
 
 
+class _Graph:
+    """Vectors with their actions and successors, stored as rows (never multiplied).
+
+    The policy graph behind the working set (:class:`_Lower`): appending a row costs
+    no copy of the others (growth by half), whereas the working set's transposed,
+    padded layout (:class:`~planner.solvers.backup.AlphaSet`) pays a full copy per
+    growth and on RockSample(7,8) is 100 MB.
+    """
+
+    def __init__(self, start: AlphaSet, Z: int) -> None:
+        K = start.K
+        cap = max(64, 2 * K)
+        self.V = np.empty((cap, start.S))
+        self.V[:K] = start.GT[:, :K].T
+        self.actions = np.zeros(cap, dtype=np.int64)
+        self.actions[:K] = start.actions[:K]
+        self.kids = np.full((cap, Z), -1, dtype=np.int64)
+        self.K = K
+
+    def add_many(self, alphas: np.ndarray, actions: np.ndarray, kids: np.ndarray) -> np.ndarray:
+        """Append rows; returns their indices."""
+        n = alphas.shape[0]
+        need = self.K + n
+        if need > self.V.shape[0]:
+            cap = max(need, self.V.shape[0] + self.V.shape[0] // 2)
+            V = np.empty((cap, self.V.shape[1]))
+            V[: self.K] = self.V[: self.K]
+            acts = np.zeros(cap, dtype=np.int64)
+            acts[: self.K] = self.actions[: self.K]
+            kd = np.full((cap, self.kids.shape[1]), -1, dtype=np.int64)
+            kd[: self.K] = self.kids[: self.K]
+            self.V, self.actions, self.kids = V, acts, kd
+        self.V[self.K : need] = alphas
+        self.actions[self.K : need] = actions
+        self.kids[self.K : need] = -1
+        self.kids[self.K : need, : kids.shape[1]] = kids
+        self.K = need
+        return np.arange(need - n, need)
+
+    def keep(self, rows: np.ndarray) -> np.ndarray:
+        """Keep ``rows`` and their successors, transitively; returns the old-to-new row map (-1: gone)."""
+        mark = np.zeros(self.K, dtype=bool)
+        front = np.unique(rows)
+        while front.size:
+            mark[front] = True
+            nxt = self.kids[front].ravel()
+            nxt = np.unique(nxt[nxt >= 0])
+            front = nxt[~mark[nxt]]
+        kept = np.flatnonzero(mark)
+        where = np.full(self.K, -1, dtype=np.int64)
+        where[kept] = np.arange(kept.size)
+        n = kept.size
+        self.V[:n] = self.V[kept]
+        self.actions[:n] = self.actions[kept]
+        old = self.kids[kept]
+        self.kids[:n] = np.where(old >= 0, where[np.maximum(old, 0)], -1)
+        self.K = n
+        return where
+
+    def alphaset(self) -> AlphaSet:
+        """The graph as an :class:`~planner.solvers.backup.AlphaSet` (the policy)."""
+        return AlphaSet(self.V[: self.K], self.actions[: self.K], self.kids[: self.K])
+
+
 class _Lower:
     """The lower bound as a small working set over a policy graph kept beside it.
 
     ``work`` holds the vectors the search reads (the best at some belief met, plus
     those added since the last pruning); ``graph`` holds those and every vector they
-    were backed up from, transitively (:class:`~planner.solvers.backup.AlphaSet`), so
-    that the greedy policy of the final set earns its lower bound. ``where[j]`` is the
-    graph column of work column ``j``. Pruning the working set by the beliefs met drops
-    what no search step needs (on elevator-noise40 the policy graph held 7,000
-    vectors where 260 were best at a belief met); the graph drops what no working
-    vector descends from.
+    were backed up from, transitively, so that the greedy policy of the final set
+    earns its lower bound. ``where[j]`` is the graph row of work column ``j``. Pruning
+    the working set by the beliefs met drops what no search step needs (on
+    elevator-noise40 the policy graph held 7,000 vectors where 260 were best at a
+    belief met); the graph drops what no working vector descends from.
     """
 
-    def __init__(self, start: AlphaSet) -> None:
-        self.graph = start
-        self.work = start.copy()
+    def __init__(self, start: AlphaSet, Z: int) -> None:
+        self.graph = _Graph(start, Z)
+        self.work = start
         self.where = np.arange(start.K, dtype=np.int64)
         self._graph_size = max(start.K, 16)
 
     def add(self, alpha: np.ndarray, action: int, kids: np.ndarray) -> None:
         """Append a vector backed up from the working columns ``kids``."""
-        g = self.graph.add(alpha, action, kids=self.where[kids])
+        g = self.graph.add_many(alpha[None, :], np.array([action]), self.where[kids][None, :])
         self.work.add(alpha, action)
         self.where = np.append(self.where, g)
 
-    def absorb(self, work: AlphaSet, n_old: int, chosen: np.ndarray) -> None:
-        """Take a stage's set: the old working columns, then new ones built from them; keep ``chosen``."""
-        new = np.arange(n_old, work.K)
-        start = self.graph.K
-        if new.size:
-            kids = work.kids[new]
-            self.graph.add_many(work.GT[:, new].T, work.actions[new], np.where(kids >= 0, self.where[kids], -1))
-        where = np.concatenate([self.where[:n_old], np.arange(start, self.graph.K)])
-        chosen = np.unique(chosen)
-        if chosen.size < work.K:
-            work.keep(chosen, closed=False)
-        self.work, self.where = work, where[chosen]
+    def absorb(self, st: Stage) -> None:
+        """Take a stage's result: the working columns ``st.old`` and the new vectors (built from working columns)."""
+        n = st.alphas.shape[0]
+        rows = self.graph.add_many(st.alphas, st.actions, np.where(st.kids >= 0, self.where[st.kids], -1))
+        if st.old.size == self.work.K:
+            self.work.add_many(st.alphas, st.actions)
+            self.where = np.concatenate([self.where, rows])
+        else:
+            old = self.work.GT[:, st.old]
+            acts = np.concatenate([self.work.actions[st.old], st.actions])
+            self.work = AlphaSet(np.vstack([old.T, st.alphas]) if n else old.T, acts)
+            self.where = np.concatenate([self.where[st.old], rows])
         if 2 * self._graph_size < self.graph.K:
             self.collect()
 
@@ -135,7 +198,7 @@ class _Lower:
     def final(self, beliefs: sp.csr_array) -> AlphaSet:
         """The policy graph of the working vectors best at ``beliefs``."""
         self.prune(beliefs)
-        return self.graph
+        return self.graph.alphaset()
 
 
 class _Node:
@@ -254,7 +317,7 @@ class SARSOPSolver:
         prep = prepare(pomdp)
         A, Z, g = prep.A, prep.Z, prep.discount
         # Start-up bounds get a share of the time: both are valid whenever they stop.
-        lb_set = _Lower(AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit))
+        lb_set = _Lower(AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit), prep.Z)
         lower = lb_set.work
         upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0), prune=True)
         b0 = prep.initial
@@ -334,10 +397,9 @@ class SARSOPSolver:
                 while True:
                     deadline = min(t0 + time_limit, now + budget)
                     old = vals
-                    n_old = lower.K
-                    work, vals, complete, chosen = perseus_stage_open(prep, Bs, lower, vals, rng, deadline=deadline)
-                    lb_set.absorb(work, n_old, chosen)
-                    lower = lb_set.work
+                    st = perseus_stage_open(prep, Bs, lower, vals, rng, deadline=deadline)
+                    lb_set.absorb(st)
+                    lower, vals, complete = lb_set.work, st.values, st.complete
                     stages += 1
                     if not complete or float(np.max(vals - old)) < precision * (1.0 - g):
                         break
