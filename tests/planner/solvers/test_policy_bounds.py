@@ -50,3 +50,28 @@ def test_keep_keeps_the_successors_of_kept_vectors():
     np.testing.assert_array_equal(kept, [[1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 0, 0]])
     assert s.kids[: s.K].tolist() == [[-1, -1], [-1, -1], [0, 1], [2, 2]]
     assert s.actions[: s.K].tolist() == [0, 1, 0, 1]
+
+
+def test_sarsop_working_set_prunes_while_its_policy_graph_keeps_every_ancestor():
+    import scipy.sparse as sp
+
+    from planner.solvers.sarsop import _Lower
+
+    lb = _Lower(AlphaSet(np.eye(3), np.arange(3)), Z=2)  # leaves: columns 0, 1, 2
+    lb.add(np.array([1.0, 1.0, 0.0]), 0, kids=np.array([0, 1]))  # work 3, from 0 and 1
+    lb.add(np.array([2.0, 0.0, 0.0]), 1, kids=np.array([3, 3]))  # work 4, from 3
+    lb.prune(sp.csr_array(np.array([[1.0, 0.0, 0.0]])))  # only vector 4 is best there
+    assert lb.work.K == 1
+    np.testing.assert_array_equal(lb.work.GT[:, 0], [2, 0, 0])
+    g = lb.graph
+    # the graph keeps 4, what it was built from (3) and what that was built from (0, 1)
+    assert g.K == 4
+    np.testing.assert_array_equal(g.V[lb.where[0]], [2, 0, 0])
+    rows = {tuple(g.V[i]) for i in range(g.K)}
+    assert rows == {(1, 0, 0), (0, 1, 0), (1, 1, 0), (2, 0, 0)}
+    top = int(lb.where[0])
+    mid = int(g.kids[top, 0])
+    np.testing.assert_array_equal(g.V[mid], [1, 1, 0])
+    assert {tuple(g.V[k]) for k in g.kids[mid]} == {(1, 0, 0), (0, 1, 0)}
+    policy = lb.final(sp.csr_array(np.array([[1.0, 0.0, 0.0]])))
+    assert len(policy) == 4
