@@ -104,6 +104,8 @@ class GameMap:
             row.append(i)  # INTERACT stays
             step_to.append(tuple(row))
         self.step_to = step_to
+        #: the cells one move (N, S, E, W) from each cell, for the breadth-first fields
+        self._nbrs: list[tuple[int, ...]] = [tuple(j for j in row[1:5] if j >= 0) for row in step_to]
         self.regions: dict[str, frozenset[int]] = {
             name: frozenset(y * w + x for x, y in cells) for name, cells in spec.regions.items()
         }
@@ -170,15 +172,16 @@ class GameMap:
         for c in cells:
             dist[c] = 0
             q.append(c)
-        step_to = self.step_to
+        nbrs = self._nbrs
+        pop, push = q.popleft, q.append
         while q:
-            i = q.popleft()
+            i = pop()
             d = dist[i] + 1
-            for j in step_to[i][1:5]:
+            for j in nbrs[i]:
                 # moves are symmetric on a grid of passable cells
-                if j >= 0 and dist[j] > d and j not in avoid:
+                if dist[j] > d and j not in avoid:
                     dist[j] = d
-                    q.append(j)
+                    push(j)
         return dist
 
     def distance_array(self, region: str) -> np.ndarray:
