@@ -16,13 +16,18 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 # Every policy the suite solves goes to a fresh cache of its own, never to the
 # working tree's ./.comity-cache: a warm cache there would hide what a clean
 # checkout (CI) has to solve.
-if "COMITY_TEST_KEEP_CACHE" not in os.environ:
+# (Set once: ``tests.conftest`` imported again by a test must not move it.)
+if "COMITY_TEST_KEEP_CACHE" not in os.environ and "COMITY_TEST_CACHE" not in os.environ:
     import atexit
     import shutil
     import tempfile
 
-    os.environ["COMITY_CACHE"] = _cache = tempfile.mkdtemp(prefix="comity-test-cache-")
+    os.environ["COMITY_CACHE"] = os.environ["COMITY_TEST_CACHE"] = _cache = tempfile.mkdtemp(prefix="comity-test-")
     atexit.register(shutil.rmtree, _cache, True)
+
+
+#: Plan options of a small solve, as a controller name's options (``pogsmdp:`` + this).
+QUICK_SOLVE = "solver=perseus,time_limit=600,precision=0.01,max_iterations=8"
 
 
 def quick_town_kinds(town: str = "harbour") -> dict[str, str]:
@@ -32,8 +37,7 @@ def quick_town_kinds(town: str = "harbour") -> dict[str, str]:
     from npc_agent.controller import POLICY_KINDS
     from scenarios.town import load_town
 
-    quick = "solver=perseus,time_limit=600,precision=0.01,max_iterations=8"
-    return {n.id: f"{n.kind}:{quick}" for n in load_town(town).npcs.values() if n.kind in POLICY_KINDS}
+    return {n.id: f"{n.kind}:{QUICK_SOLVE}" for n in load_town(town).npcs.values() if n.kind in POLICY_KINDS}
 
 
 @pytest.fixture(scope="session")

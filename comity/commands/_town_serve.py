@@ -12,7 +12,14 @@ import math
 import sys
 from typing import Any, TextIO
 
-__all__ = ["add_town_arguments", "build_town_server", "parse_view", "town_console"]
+__all__ = [
+    "add_npc_kinds_argument",
+    "add_town_arguments",
+    "build_town_server",
+    "parse_npc_kinds",
+    "parse_view",
+    "town_console",
+]
 
 
 def add_town_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,13 +37,7 @@ def add_town_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="people one address may have in the town at once (0: no limit; default 16)",
     )
-    g.add_argument(
-        "--npc-kinds",
-        default=None,
-        metavar="ID=KIND,...",
-        help="replace town NPCs' kinds (a study): pogsmdp, pomdp, mdp, reactive, scripted:..., or a client kind "
-        "(person, remote, client) that a connection holds: comity client --role npc --secret S --name ID",
-    )
+    add_npc_kinds_argument(g)
     g.add_argument(
         "--tick-trace",
         default=None,
@@ -45,20 +46,46 @@ def add_town_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_npc_kinds_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """The ``--npc-kinds ID=KIND,...`` option (``comity serve --town``, ``comity play --town``)."""
+    parser.add_argument(
+        "--npc-kinds",
+        default=None,
+        metavar="ID=KIND,...",
+        help="replace town NPCs' kinds (a study): pogsmdp, pomdp, mdp, reactive, scripted:..., or a client kind "
+        "(person, remote, client) that a connection holds: comity client --role npc --secret S --name ID; "
+        "a kind may carry plan options (baker=pogsmdp:time_limit=5,precision=0.1)",
+    )
+
+
 def parse_npc_kinds(text: str | None) -> dict[str, str]:
     """``"courier=remote,baker=mdp"`` -> ``{"courier": "remote", "baker": "mdp"}`` (``None``: none).
+
+    A kind may carry plan options as elsewhere (``baker=pogsmdp:time_limit=5,precision=0.1``):
+    an entry whose key is a plan option belongs to the kind before it.
 
     Raises:
         ValueError: naming ``--npc-kinds`` for an entry that is not ``ID=KIND``.
     """
+    from dataclasses import fields
+
+    from npc_agent.controller import PlanOptions
+
+    options = {f.name for f in fields(PlanOptions)}
     out: dict[str, str] = {}
+    last: str | None = None
     for part in (text or "").split(","):
         if not part.strip():
             continue
         npc, sep, kind = part.partition("=")
-        if not sep or not npc.strip() or not kind.strip():
+        npc, kind = npc.strip(), kind.strip()
+        if not sep or not npc or not kind:
             raise ValueError(f"--npc-kinds {text!r}: use ID=KIND,ID=KIND (e.g. courier=remote,baker=mdp)")
-        out[npc.strip()] = kind.strip()
+        if npc in options and last is not None and ":" in out[last]:
+            out[last] += f",{npc}={kind}"
+            continue
+        out[npc] = kind
+        last = npc
     return out
 
 

@@ -17,6 +17,7 @@ import threading
 from typing import Any
 
 from comity.commands._scenario_args import add_people_model_argument
+from comity.commands._town_serve import add_npc_kinds_argument
 
 __all__ = ["HELP", "LocalServer", "add_arguments", "run"]
 
@@ -38,6 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TOWN.yaml",
         help="walk a local town instead (default town: the shipped harbour); logged under --log-dir",
     )
+    add_npc_kinds_argument(parser)
     parser.add_argument("--name", default=None, help="your display name (default: your login)")
     parser.add_argument(
         "--npc",
@@ -100,14 +102,20 @@ class LocalServer:
 
 def _play_town(args: argparse.Namespace, seed: int) -> int:
     """``comity play --town``: a local town server and the client in it."""
-    from comity.commands._town_serve import build_town_server
+    from comity.commands._town_serve import build_town_server, parse_npc_kinds
     from comity.commands.client import _default_name, run_client
     from planner.core.errors import PlannerError
     from scenarios.errors import ScenarioError
 
     try:
         server = build_town_server(
-            args.town, port=0, log_dir=args.log_dir, tick_hz=args.tick_hz, seed=seed, limits={"hello_rate": 0}
+            args.town,
+            port=0,
+            log_dir=args.log_dir,
+            tick_hz=args.tick_hz,
+            seed=seed,
+            limits={"hello_rate": 0},
+            kinds=parse_npc_kinds(args.npc_kinds),
         )
     except (ScenarioError, PlannerError, ValueError) as exc:
         print(f"comity play: error: {exc}", file=sys.stderr)

@@ -301,8 +301,15 @@ def test_an_agent_waits_two_cells_outside_a_full_zone_leaving_its_entrance_free(
 def test_every_policy_kind_plays_the_npc_seats_of_its_errands_in_one_town() -> None:
     # a study assigns kinds per NPC: the four policy kinds in one town, each cast into the NPC seat of
     # the encounters its routine walks into, with its own kind, and back to its routine after
-    small = ":time_limit=2,precision=0.5"  # small solves (cached): the assertions do not depend on their quality
-    kinds = {"courier": "mdp", "ferryman": "pomdp" + small, "baker": "pogsmdp" + small, "grocer_boy": "reactive"}
+    from tests.conftest import QUICK_SOLVE
+
+    small = f":{QUICK_SOLVE}"  # small solves (cached): the assertions do not depend on their quality
+    kinds = {
+        "courier": "mdp" + small,
+        "ferryman": "pomdp" + small,
+        "baker": "pogsmdp" + small,
+        "grocer_boy": "reactive",
+    }
     town = TownWorld(TOWN, 5, kinds=kinds)
     town.warm_up()
     played: dict[str, set[str]] = {n: set() for n in kinds}

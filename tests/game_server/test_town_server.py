@@ -307,3 +307,15 @@ def test_a_connection_holds_a_town_npc_of_a_client_kind_and_hands_it_back(tmp_pa
         assert kinds.index("npc_held") < kinds.index("npc_released")
 
     run(main())
+
+
+def test_npc_kinds_take_plan_options_and_a_malformed_entry_is_named():
+    from comity.commands._town_serve import parse_npc_kinds
+
+    kinds = parse_npc_kinds("courier=remote,baker=pogsmdp:time_limit=5,precision=0.1,ferryman=mdp")
+    assert kinds == {"courier": "remote", "baker": "pogsmdp:time_limit=5,precision=0.1", "ferryman": "mdp"}
+    assert parse_npc_kinds(None) == {}
+    with pytest.raises(ValueError, match="--npc-kinds 'baker': use ID=KIND"):
+        parse_npc_kinds("baker")
+    # an option after a kind without options is not an option: it names an NPC (refused by the town)
+    assert parse_npc_kinds("baker=mdp,precision=0.1") == {"baker": "mdp", "precision": "0.1"}

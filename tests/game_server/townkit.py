@@ -28,7 +28,7 @@ async def running_town(tmp_path: Path | None, **kw: Any) -> AsyncIterator[Any]:
         log_dir=None if tmp_path is None else str(tmp_path / "logs"),
         tick_hz=kw.pop("tick_hz", 50.0),
         limits=limits,
-        kinds=kw.pop("kinds", quick_town_kinds(town)),
+        kinds={**quick_town_kinds(town), **kw.pop("kinds", {})},
         **kw,
     )
     await server.start()

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
+import shlex
 import shutil
 import sys
 import time
@@ -96,7 +98,14 @@ def test_comity_play_town_starts_a_local_town_and_the_client_in_it(tmp_path: Pat
     # the user's way in: one command, a local town with its NPCs, the client at 80x24; q ends both
     session = f"comity-play-town-{time.monotonic_ns()}"
     logs = tmp_path / "logs"
-    cmd = f"{sys.executable} -m comity play --town --name tess --log-dir {logs}; echo PLAY-EXITED $?; sleep 30"
+    from tests.conftest import quick_town_kinds
+
+    kinds = ",".join(f"{n}={k}" for n, k in quick_town_kinds().items())  # the session's solved plans (town_plans)
+    cache = shlex.quote(os.environ["COMITY_CACHE"])  # tmux runs the command in its own server's environment
+    play = (
+        f"COMITY_CACHE={cache} {sys.executable} -m comity play --town --name tess --log-dir {logs} --npc-kinds {kinds}"
+    )
+    cmd = f"{play}; echo PLAY-EXITED $?; sleep 30"
     _tmux("new-session", "-d", "-s", session, "-x", "80", "-y", "24", cmd)
     try:
         lines = _wait_for(session, _has("harbour - ground"), "the town")

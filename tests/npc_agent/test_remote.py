@@ -78,12 +78,14 @@ def test_remote_npc_refuses_a_server_running_another_scenario(tmp_path, npc_cach
         asyncio.run(serve_and(tmp_path, play))
 
 
-def test_remote_npc_refuses_a_town_server_saying_how_to_join_a_town_as_an_npc(tmp_path, npc_cache):
+def test_remote_npc_refuses_a_town_server_saying_how_to_join_a_town_as_an_npc(tmp_path, npc_cache, town_plans):
     from comity.commands._town_serve import build_town_server
     from scenarios.loader import load_scenario
+    from tests.conftest import quick_town_kinds
 
     async def main():
-        server = build_town_server("harbour", port=0, log_dir=None, limits={"npc_secret": SECRET})
+        kinds = quick_town_kinds()
+        server = build_town_server("harbour", port=0, log_dir=None, limits={"npc_secret": SECRET}, kinds=kinds)
         await server.start()
         try:
             url = f"ws://127.0.0.1:{server.port}"
