@@ -257,8 +257,7 @@ def backup_points(
         idx = np.flatnonzero(best == a)
         for i in range(0, idx.size, step):
             sel = idx[i : i + step]
-            G = lower.GT[:, kstar[a, sel]]  # (S, n, Z)
-            v = np.einsum("snz,sz->sn", G, prep.Od[a])  # (S, n)
+            v = prep.observe_sum(a, lower.GT, kstar[a, sel])  # (S, n)
             alphas[sel] = (prep.R[a][:, None] + g * (prep.T[a] @ v)).T
     kids = kstar[best, np.arange(N)]  # (N, Z)
     return alphas, best, values, kids

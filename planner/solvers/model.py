@@ -18,7 +18,10 @@ import scipy.sparse as sp
 from planner.core.errors import ModelError
 from planner.core.pomdp import POMDP
 
-__all__ = ["Prepared", "prepare", "require_discounted"]
+__all__ = ["DENSE_O_MAX", "Prepared", "prepare", "require_discounted"]
+
+#: :attr:`Prepared.Od` (dense observation probabilities) is built up to this many entries.
+DENSE_O_MAX = 4_000_000
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -30,7 +33,10 @@ class Prepared:
         discount: the model's discount.
         R: ``(A, S)`` expected rewards.
         T: per action the ``(S, S)`` transition matrix (csr).
-        Od: ``(A, S, Z)`` dense observation probabilities ``P(o | s2, a)``.
+        O: per action the ``(S, Z)`` csr observation probabilities ``P(o | s2, a)``.
+        Od: the same as one dense ``(A, S, Z)`` array when it has at most
+            :data:`DENSE_O_MAX` entries, else ``None`` (a 154,774-state compiled queue
+            would need 900 MB for it).
         Mh: per action the ``(S, Z*S)`` csr matrix ``[M[a][0] | ... | M[a][Z-1]]``.
         Mall: ``(S, A*Z*S)`` csr, the ``Mh`` of every action side by side.
         initial: the initial belief.
@@ -42,10 +48,33 @@ class Prepared:
     discount: float
     R: np.ndarray
     T: tuple[sp.csr_array, ...]
-    Od: np.ndarray
+    O: tuple[sp.csr_array, ...]
+    Od: np.ndarray | None
     Mh: tuple[sp.csr_array, ...]
     Mall: sp.csr_array
     initial: np.ndarray
+
+    def observe_sum(self, a: int, GT: np.ndarray, ks: np.ndarray) -> np.ndarray:
+        """``v[s, n] = sum_o P(o | s, a) GT[s, ks[n, o]]``: the observation step of a backup.
+
+        Args:
+            a: the action.
+            GT: ``(S, K)`` vectors, transposed.
+            ks: ``(n, Z)`` the column chosen per observation, for ``n`` backups.
+
+        Returns:
+            ``(S, n)``.
+        """
+        if self.Od is not None:
+            return np.einsum("snz,sz->sn", GT[:, ks], self.Od[a])
+        Oa = self.O[a]
+        rows = np.repeat(np.arange(self.S), np.diff(Oa.indptr))
+        out = np.zeros((self.S, ks.shape[0]))
+        step = max(1, 2_000_000 // max(1, ks.shape[0]))
+        for i in range(0, Oa.nnz, step):
+            r, c, d = rows[i : i + step], Oa.indices[i : i + step], Oa.data[i : i + step]
+            np.add.at(out, r, d[:, None] * GT[r[:, None], ks[:, c].T])
+        return out
 
     def children(self, belief: np.ndarray) -> sp.csr_array:
         """Every unnormalised child belief of one belief.
@@ -106,19 +135,25 @@ def prepare(pomdp: POMDP) -> Prepared:
         The prepared model.
     """
     S, A, Z = pomdp.n_states, pomdp.n_actions, pomdp.n_observations
-    Od = np.stack([pomdp.O[a].toarray() for a in range(A)])
+    O = tuple(sp.csr_array(pomdp.O[a], copy=True) for a in range(A))
+    for Oa in O:
+        Oa.sum_duplicates()
+        Oa.eliminate_zeros()
+    Od = np.stack([Oa.toarray() for Oa in O]) if A * S * Z <= DENSE_O_MAX else None
     Mh = []
     for a in range(A):
-        Ta = pomdp.T[a].tocoo()
-        blocks = []
-        for o in range(Z):
-            w = Od[a][Ta.col, o] * Ta.data
-            keep = w != 0.0
-            blocks.append((Ta.row[keep], Ta.col[keep] + o * S, w[keep]))
-        rows = np.concatenate([b[0] for b in blocks])
-        cols = np.concatenate([b[1] for b in blocks])
-        vals = np.concatenate([b[2] for b in blocks])
-        Mh.append(sp.csr_array((vals, (rows, cols)), shape=(S, Z * S)))
+        # every transition (s, s2) times every observation o that s2 can emit under a
+        Ta, Oa = pomdp.T[a].tocoo(), O[a]
+        L = Oa.indptr[Ta.col + 1] - Oa.indptr[Ta.col]
+        total = int(L.sum())
+        offs = np.zeros(L.size, dtype=np.int64)
+        np.cumsum(L[:-1], out=offs[1:])
+        flat = np.arange(total) - np.repeat(offs - Oa.indptr[Ta.col], L)
+        rows = np.repeat(Ta.row, L)
+        cols = Oa.indices[flat].astype(np.int64) * S + np.repeat(Ta.col, L)
+        vals = np.repeat(Ta.data, L) * Oa.data[flat]
+        keep = vals != 0.0
+        Mh.append(sp.csr_array((vals[keep], (rows[keep], cols[keep])), shape=(S, Z * S)))
     Mall = sp.csr_array(sp.hstack(Mh, format="csr"))
     return Prepared(
         S=S,
@@ -127,6 +162,7 @@ def prepare(pomdp: POMDP) -> Prepared:
         discount=pomdp.discount,
         R=np.ascontiguousarray(pomdp.R),
         T=tuple(sp.csr_array(t) for t in pomdp.T),
+        O=O,
         Od=Od,
         Mh=tuple(Mh),
         Mall=Mall,

@@ -462,7 +462,7 @@ class SARSOPSolver:
         a = int(np.argmax(ql))
         if ql[a] > lower.value(b) + 1e-12:
             ks = arg[a * Z : (a + 1) * Z]
-            v = np.einsum("sz,sz->s", lower.GT[:, ks], prep.Od[a])
+            v = prep.observe_sum(a, lower.GT, ks[None, :])[:, 0]
             alpha = prep.R[a] + g * (prep.T[a] @ v)
             lb_set.add(alpha, a, kids=ks)
         u = float(qu.max())

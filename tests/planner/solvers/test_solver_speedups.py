@@ -152,3 +152,28 @@ def test_claimed_lower_bound_holds_when_the_policy_is_simulated(rs33, solver):
     sim = evaluate(r.policy, rs33, episodes=300, steps=120, seed=1, rewards="expected")
     tail = rs33.discount**120 * np.abs(rs33.R).max() / (1 - rs33.discount)
     assert r.value_lower <= sim.mean + 3 * sim.stderr + tail
+
+
+def test_backups_without_the_dense_observation_table_are_the_same(monkeypatch):
+    from pathlib import Path
+
+    import planner.solvers.model as model_mod
+    from planner.io.pomdp_reader import read_pomdp
+    from planner.solvers.backup import AlphaSet, backup_points
+    from planner.solvers.model import prepare
+
+    m = read_pomdp(Path(__file__).resolve().parents[3] / "models" / "benchmarks" / "Hallway.pomdp")
+    dense = prepare(m)
+    monkeypatch.setattr(model_mod, "DENSE_O_MAX", 0)
+    sparse = prepare(m)
+    assert dense.Od is not None and sparse.Od is None
+    for a in range(m.n_actions):
+        assert (dense.Mh[a] != sparse.Mh[a]).nnz == 0
+    rng = np.random.default_rng(0)
+    lower = AlphaSet(rng.random((7, m.n_states)), rng.integers(0, m.n_actions, 7))
+    B = rng.random((25, m.n_states)) * (rng.random((25, m.n_states)) < 0.3)
+    B[:, 0] += 0.1
+    B /= B.sum(axis=1, keepdims=True)
+    got, want = backup_points(sparse, B, lower), backup_points(dense, B, lower)
+    for x, y in zip(got, want, strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
