@@ -172,7 +172,9 @@ class Runner:
         self.cache.mkdir(parents=True, exist_ok=True)
         self.code = code_hash()
         self.fit_code = code_hash(FIT_CODE)
-        self.opts = PlanOptions(time_limit=args.time_limit, max_iterations=args.max_iterations)
+        self.opts = PlanOptions(
+            time_limit=args.time_limit, max_iterations=args.max_iterations, keep_trying=args.keep_trying
+        )
         self.played = self.reused = 0
         self.cell = ""  #: the cell being played (run_cell sets it)
 
@@ -185,7 +187,7 @@ class Runner:
         for start in range(0, n, CHUNK):
             stop = min(n, start + CHUNK)
             key = _key("episodes", kind, plan_key, model_hash, world_sc.content_hash, pop_hash, a.seed, start, stop,
-                       self.code)  # fmt: skip
+                       self.code, *(["keep_trying"] if a.keep_trying and kind not in RULES else []))  # fmt: skip
             path = self.cache / f"episodes-{key}.json"
             if path.exists():
                 chunk = json.loads(path.read_text(encoding="utf-8"))
@@ -484,6 +486,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="cache of episode chunks, fits and oracle files")  # fmt: skip
     ap.add_argument("--fit-sizes", default=",".join(map(str, FIT_SIZES)),
                     help="logged episodes per fit, comma-separated (30,100,300; empty: no fits)")  # fmt: skip
+    ap.add_argument("--keep-trying", action="store_true",
+                    help="policy NPCs with PlanOptions.keep_trying (a wait no better than acting acts)")  # fmt: skip
     ap.add_argument("--verbose", action="store_true", help="solver progress on stderr")
     args = ap.parse_args(argv)
     try:

@@ -123,6 +123,14 @@ class PlanOptions:
             limit and the precision stop it). With a time limit that is never reached, a
             seeded solver (Perseus' default seed 0) then gives the same policy on every
             run, however loaded the machine: what an experiment needs.
+        keep_trying: when the policy's action at a decision is a ``wait`` (no effects in
+            the model) and a one-step lookahead on the policy's own value gives an action
+            with effects a value at least as high (within :data:`TIE`), take that one
+            (:meth:`PolicyController.choose`). Where the model sees nothing to gain from
+            acting (it thinks the door closes before it can get in: its robot needs two
+            1 s steps, the world's walks the last cells in under one) the world may be
+            kinder, and trying costs the model nothing. Not part of the policy's key (the
+            solve is the same).
     """
 
     solver: str = "perseus"
@@ -134,6 +142,11 @@ class PlanOptions:
     shield: bool = True
     unmodelled: float = 0.0
     max_iterations: int | None = None
+    keep_trying: bool = False
+
+
+#: Values within this of each other are a tie for :attr:`PlanOptions.keep_trying`.
+TIE = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -444,8 +457,43 @@ class PolicyController:
         rules = self.plan.rules
         return self._actions[a] if rules is None else rules.ground(a, b, self._carried).action
 
+    def lookahead(self, belief: np.ndarray) -> np.ndarray:
+        """Every action's one-step lookahead value at ``belief`` on the policy's value function:
+        ``Q(b, a) = R(b, a) + discount * sum_o P(o | b, a) V(b_ao)`` (``V``: :meth:`AlphaVectorPolicy.value`)."""
+        pomdp, pol = self._pomdp, self.plan.policy
+        q = np.empty(len(pomdp.actions))
+        for a in range(len(pomdp.actions)):
+            pred = pomdp.T[a].T @ belief
+            joint = np.asarray(pomdp.O[a].multiply(pred[:, None]).todense())
+            po = joint.sum(axis=0)
+            v = sum(float(po[o]) * pol.value(joint[:, o] / po[o]) for o in np.flatnonzero(po > 1e-12))
+            q[a] = float(pomdp.R[a] @ belief) + pomdp.discount * v
+        return q
+
     def choose(self, belief: np.ndarray) -> tuple[int, float]:
-        """The policy's action and value at ``belief`` (for ``mdp``: at the conditioned belief)."""
+        """The policy's action and value at ``belief`` (for ``mdp``: at the conditioned belief).
+
+        With :attr:`PlanOptions.keep_trying` (``pogsmdp`` and ``pomdp``), a ``wait`` that ties
+        in lookahead value with an action that does something where the belief has at least
+        half its mass gives way to the best such action."""
+        a, value = self._choose(belief)
+        rules = self.plan.rules
+        if not self.plan.options.keep_trying or self.kind == "mdp" or rules is None or rules.active is None:
+            return a, value
+        if not rules.effectless[a]:
+            return a, value
+        act = rules.active
+        q = self.lookahead(belief)
+        best = float(q.max())
+        # an action that does something where the belief has most of its mass, and loses nothing
+        doing = [x for x in range(len(q)) if not rules.effectless[x] and float(belief[act[x]].sum()) >= 0.5]
+        tied = [x for x in doing if q[x] >= max(float(q[a]), best) - TIE]
+        if not tied:
+            return a, value
+        x = max(tied, key=lambda i: float(q[i]))
+        return x, float(q[x])
+
+    def _choose(self, belief: np.ndarray) -> tuple[int, float]:
         b = belief
         if self.kind == "mdp" and self.plan.hidden:
             b = belief.copy()

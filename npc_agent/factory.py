@@ -12,7 +12,8 @@ A name is ``KIND`` or ``KIND:KEY=VALUE,...``:
 
 * a policy kind (``pogsmdp``, ``pomdp``, ``mdp``) takes :class:`PlanOptions` fields
   (``pogsmdp:solver=perseus,time_limit=3``; ``solver``, ``time_limit``,
-  ``precision``, ``dt``, ``max_phases``, ``courtesy``, ``shield``, ``unmodelled``; a bare kind takes the
+  ``precision``, ``dt``, ``max_phases``, ``courtesy``, ``shield``, ``unmodelled``, ``keep_trying``,
+  ``max_iterations``; a bare kind takes the
   defaults). The factory compiles and solves the context's scenario with those
   options when it is called (:func:`plan_for`: cached on disk by
   :mod:`npc_agent.cache`, and kept in this process by the exact key, so the server's
@@ -46,7 +47,7 @@ _PLANS: dict[tuple[str, str, PlanOptions], Plan] = {}  # (content hash, kind, op
 def _convert(name: str, key: str, text: str) -> str | int | float | bool | None:
     kind = _OPTION_TYPES[key]
     try:
-        if key in ("courtesy", "shield"):
+        if key in ("courtesy", "shield", "keep_trying"):
             if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
                 raise ValueError(text)
             return text.lower() in ("true", "1", "yes")
