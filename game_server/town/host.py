@@ -514,6 +514,8 @@ class TownHost:
                 self._tell("occurrence_ended", zone=e.zone, number=e.number, reason=e.reason, log=d["log"])
             elif e.type == "rode" and e.person in self.people:
                 self.people[e.person].notices.append(f"you rode from {e.frm} to {e.to} ({e.level})")
+            elif e.type in ("quest_given", "quest_step", "quest_completed") and e.person in self.people:
+                self.people[e.person].notices.append(_quest_notice(d))
             elif e.type not in LOGGED_EVENTS:
                 for key in ("person", "agent", "pid"):
                     who = getattr(e, key, None)
@@ -566,6 +568,16 @@ def gm_rows(town: Any, level: str) -> list[str]:
     from scenarios.world_spec import TILES
 
     return ["".join(TILES[t][1] for t in row) for row in town.town.levels[level].tiles]
+
+
+def _quest_notice(d: dict[str, Any]) -> str:
+    """What a person is told of their quest's events, in words."""
+    if d["type"] == "quest_given":
+        steps = "; then ".join(d.get("steps") or ())
+        return f"new quest: {d['text']}" + (f" ({steps})" if steps else "")
+    if d["type"] == "quest_step":
+        return f"done: {d['text']}"
+    return "quest complete!"
 
 
 def _short(d: dict[str, Any]) -> str:

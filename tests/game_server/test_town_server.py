@@ -319,3 +319,16 @@ def test_npc_kinds_take_plan_options_and_a_malformed_entry_is_named():
         parse_npc_kinds("baker")
     # an option after a kind without options is not an option: it names an NPC (refused by the town)
     assert parse_npc_kinds("baker=mdp,precision=0.1") == {"baker": "mdp", "precision": "0.1"}
+
+
+def test_a_joining_person_is_told_their_quest_in_words(tmp_path):
+    async def main():
+        async with running_town(tmp_path) as server:
+            a, wa = await join(server, "ann")
+            st = await state_of(a, lambda m: any(x.startswith("new quest: ") for x in m["messages"]))
+            (told,) = [x for x in st["messages"] if x.startswith("new quest: ")]
+            quest = server.host.town.quest_of(wa["player_id"])
+            assert told == f"new quest: {quest.text} ({'; then '.join(quest.steps)})"
+            await a.close()
+
+    run(main())
