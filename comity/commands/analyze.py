@@ -59,13 +59,19 @@ def _clean(x: Any) -> Any:
 
 
 def _expand(items: list[str]) -> list[Path]:
+    """The session logs ``items`` name: files, every ``*.jsonl`` below a directory; a town log
+    stands for its occurrences' logs (a town log itself is not an episode)."""
+    from game_server.town.town_log import is_town_log_file, read_town_log
+
     out: list[Path] = []
     for item in items:
         p = Path(item)
-        if p.is_dir():
-            out.extend(sorted(p.rglob("*.jsonl")))
-        else:
-            out.append(p)
+        found = sorted(p.rglob("*.jsonl")) if p.is_dir() else [p]
+        for f in found:
+            if not is_town_log_file(f):
+                out.append(f)
+            elif not p.is_dir():  # named on its own: its occurrences (in a directory they are found anyway)
+                out.extend(read_town_log(f).occurrence_logs)
     return out
 
 
@@ -74,7 +80,10 @@ def run(args: argparse.Namespace) -> int:
     from game_server.analysis.report import analyze, format_table, to_csv, to_summary_csv
     from game_server.session_log import LogError
 
-    paths = _expand(args.logs)
+    try:
+        paths = _expand(args.logs)
+    except LogError as exc:
+        return _error(str(exc))
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         return _error(f"no such log: {', '.join(missing)}")

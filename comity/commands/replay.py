@@ -91,13 +91,10 @@ def _verify(args: argparse.Namespace) -> int:
 
 
 def _is_town(path: str) -> bool:
-    """Whether ``path`` is a town log (its first line's ``log`` is ``town``); ``False`` if unreadable."""
-    try:
-        with open(path, "rb") as f:
-            first = json.loads(f.readline() or b"{}")
-    except (OSError, ValueError):
-        return False
-    return isinstance(first, dict) and first.get("kind") == "header" and first.get("log") == "town"
+    """Whether ``path`` is a town log; ``False`` if unreadable."""
+    from game_server.town.town_log import is_town_log_file
+
+    return is_town_log_file(path)
 
 
 def _verify_town(path: str, reports: list[dict[str, Any]], *, json_out: bool) -> int:

@@ -30,6 +30,7 @@ Its lines, each a JSON object with a ``kind``:
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import secrets
 import time
@@ -185,6 +186,17 @@ class TownLogContents:
 def is_town_log(header: Mapping[str, Any] | None) -> bool:
     """Whether a log's header is a town log's."""
     return bool(header) and header.get("log") == "town"  # type: ignore[union-attr]
+
+
+def is_town_log_file(path: str | os.PathLike[str]) -> bool:
+    """Whether the file at ``path`` is a town log (its first line a header with ``log: "town"``);
+    ``False`` if it cannot be read or is not JSON."""
+    try:
+        with open(path, "rb") as f:
+            first = json.loads(f.readline() or b"{}")
+    except (OSError, ValueError):
+        return False
+    return isinstance(first, dict) and first.get("kind") == "header" and is_town_log(first)
 
 
 def read_town_log(path: str | os.PathLike[str]) -> TownLogContents:

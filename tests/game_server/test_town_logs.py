@@ -92,9 +92,15 @@ def test_each_occurrence_log_is_todays_format_and_verifies_and_analyzes(town_run
     assert len(ann) == 1 and read_log(ann[0]).header["scenario"] == "queue"
     for occ in logs:  # ann's, and those of the NPCs' routines
         assert comity(["replay", "--verify", str(occ)]) == 0
-    assert comity(["analyze", str(town_run)]) == 0
-    out = capsys.readouterr().out
-    assert "queue" in out
+    capsys.readouterr()
+    assert comity(["analyze", str(town_run), "--json"]) == 0
+    folder = json.loads(capsys.readouterr().out)
+    # every occurrence is an episode; the town log itself is not one (no group without a scenario)
+    assert sorted(e["log"] for e in folder["episodes"]) == sorted(str(o) for o in logs)
+    assert {g.split("/")[0] for g in folder["groups"]} == {read_log(o).header["scenario"] for o in logs}
+    assert comity(["analyze", str(town_run / "town.jsonl"), "--json"]) == 0  # the town log: its occurrences
+    alone = json.loads(capsys.readouterr().out)["episodes"]
+    assert sorted(alone, key=lambda e: e["log"]) == sorted(folder["episodes"], key=lambda e: e["log"])
 
 
 def test_replay_verifies_the_town_log_and_plays_the_whole_town_back(town_run, capsys):
