@@ -100,6 +100,16 @@ class LocalServer:
             self.thread.join(10)
 
 
+def _start_local(server: Any) -> tuple[LocalServer, int] | None:
+    """Start ``server`` on a thread; ``(the local server, its port)``, or ``None`` (said) if it cannot listen."""
+    local = LocalServer(server)
+    try:
+        return local, local.start()
+    except OSError as exc:
+        print(f"comity play: error: cannot start the local server: {exc}", file=sys.stderr)
+        return None
+
+
 def _play_town(args: argparse.Namespace, seed: int) -> int:
     """``comity play --town``: a local town server and the client in it."""
     from comity.commands._town_serve import build_town_server, parse_npc_kinds
@@ -120,12 +130,10 @@ def _play_town(args: argparse.Namespace, seed: int) -> int:
     except (ScenarioError, PlannerError, ValueError) as exc:
         print(f"comity play: error: {exc}", file=sys.stderr)
         return 2
-    local = LocalServer(server)
-    try:
-        port = local.start()
-    except OSError as exc:
-        print(f"comity play: error: cannot start the local server: {exc}", file=sys.stderr)
+    started = _start_local(server)
+    if started is None:
         return 2
+    local, port = started
     print(f"comity play: town {args.town} on ws://127.0.0.1:{port}, logging to {server.host.run_dir}/", file=sys.stderr)
     try:
         return run_client(
@@ -172,12 +180,10 @@ def run(args: argparse.Namespace) -> int:
     except (ScenarioError, PlannerError, ValueError) as exc:
         print(f"comity play: error: {exc}", file=sys.stderr)
         return 2
-    local = LocalServer(server)
-    try:
-        port = local.start()
-    except OSError as exc:
-        print(f"comity play: error: cannot start the local server: {exc}", file=sys.stderr)
+    started = _start_local(server)
+    if started is None:
         return 2
+    local, port = started
     from game_server.server import tune_gc
 
     tune_gc()  # no collector pauses in the ticks (see game_server.server.tune_gc)
