@@ -41,6 +41,14 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
   gate is the only way onto the bridge from the east bank: an NPC that stopped there
   blocked the waiting player for one tick before the reflex above moved it. Turned
   off with ``courtesy=False`` too.
+* Served, off the counter: once a counter has served the NPC (its ``served`` goal), it
+  walks to its seat's exit (``scripted: {exit: REGION}``, as the seat's convention does;
+  without one it steps to a free cell outside the counter's serving region). The
+  counter serves whoever stands there, and the queue model's ``npc == served`` frees
+  the counter at once; on the grid a served NPC that kept standing at the counter (the
+  persisting ``cut`` grounds to ``stay`` there) kept the queuing person right behind it
+  from being served until closing, and one that only stepped beside the counter stood
+  in that person's way out. Turned off with ``courtesy=False`` too.
 * A detour: if a ``toward`` move was stopped by another agent on the last tick, the
   next step follows a shortest path that goes around the agents standing there (the
   world's own ``step_toward`` ignores them and would push into a browser who stands
@@ -284,7 +292,9 @@ class MacroStep:
         if allow is not None:
             move = allow(move)
         if move == Action.STAY and self.courtesy:
-            off = self._off_paths()  # a wait or a finished step alike, once arrived
+            off = self._off_counter()  # served: the counter's place is the next person's
+            if off == Action.STAY:
+                off = self._off_paths()  # a wait or a finished step alike, once arrived
             if off != Action.STAY:
                 return off if allow is None else allow(off)
             if blocked_someone or self._in_the_way():
@@ -343,6 +353,31 @@ class MacroStep:
             return Action.STAY
         region = w.map.regions[g.target]
         return self._free_neighbour(lambda j: j in region and j not in paths)
+
+    def _off_counter(self) -> Action:
+        """Once served: a step toward the seat's exit (its ``scripted: {exit: REGION}``, the way
+        the seat's convention leaves), else off the serving region of every counter; or stay.
+
+        A counter serves whoever stands in its region (:meth:`game_server.world.World`'s
+        service): a served NPC that stays there keeps everyone behind it from being served,
+        and one that only steps beside it stands in the way of the next served person's exit.
+        """
+        w = self.world
+        me = w.agents[self.me]
+        if not me.served:
+            return Action.STAY
+        exit_region = me.seat.scripted.get("exit")
+        if isinstance(exit_region, str) and exit_region in w.map.regions:
+            if me.cell in w.map.regions[exit_region]:
+                return Action.STAY
+            return self._detour(exit_region)  # leave as the seat's convention leaves, around people
+        serving: set[int] = set()
+        for o in w.objects.values():
+            if o.spec.serves is not None:
+                serving |= w.map.regions.get(o.spec.serves.region, frozenset())
+        if me.cell not in serving:
+            return Action.STAY
+        return self._free_neighbour(lambda j: j not in serving)
 
     def _detour(self, region: str) -> Action:
         """One step along a shortest path to ``region`` that goes around the other agents, or stay."""

@@ -75,6 +75,46 @@ def test_pogsmdp_npc_is_served_in_the_queue_and_every_polite_shopper_gets_their_
         assert world.agent("npc_0").served, seed
 
 
+def play_from(scenario, plan, seed, cells, intentions):
+    """An episode from a placed start (as a town occurrence starts), the NPC's belief from what it sees."""
+    import numpy as np
+
+    from game_server.world import World
+
+    world = World(scenario.world, seed)
+    world.place(cells, intentions=intentions)
+    npc = PolicyController(plan, "npc_0", observed_start=True)
+    controllers = {"npc_0": npc, **fill_seats(scenario.world, ["npc_0"])}
+    rng = np.random.default_rng([seed, 2])
+    while not world.done and world.tick < scenario.world.max_ticks:
+        world.step({sid: c.act(world, rng) for sid, c in controllers.items()})
+    return world
+
+
+# the town's grocer: the NPC got to the counter first, two queuing shoppers stand right behind it
+AT_THE_COUNTER = {"npc_0": (6, 2), "player_0": (6, 3), "player_1": (6, 4)}
+BOTH_QUEUING = {"player_0": "queuing", "player_1": "queuing"}
+
+
+def test_a_served_npc_leaves_the_counter_so_the_shoppers_behind_it_are_served(queue, queue_plan):
+    for seed in range(6):
+        world = play_from(queue, queue_plan, seed, AT_THE_COUNTER, BOTH_QUEUING)
+        assert world.agent("npc_0").served, seed
+        assert all_goals_reached(world), (seed, world.outcome()["reason"])
+
+
+def test_without_the_leaving_rule_the_served_npc_holds_the_counter_until_closing(queue, queue_plan, monkeypatch):
+    from game_server.world import Action
+    from npc_agent.grounding import MacroStep
+
+    monkeypatch.setattr(MacroStep, "_off_counter", lambda self: Action.STAY)  # the grounding before the fix
+    for seed in range(6):
+        world = play_from(queue, queue_plan, seed, AT_THE_COUNTER, BOTH_QUEUING)
+        assert world.agent("npc_0").served, seed
+        assert not world.agent("player_0").served, seed
+        assert world.outcome()["reason"] == "end_condition", seed
+
+
 def test_the_arena_counts_the_npcs_belief_resyncs_as_its_decision_log_shows_them(bridge, bridge_plan, tmp_path):
     from game_server.session_log import read_log
     from npc_agent.arena import play_arena_episode
