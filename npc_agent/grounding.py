@@ -49,6 +49,11 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
   persisting ``cut`` grounds to ``stay`` there) kept the queuing person right behind it
   from being served until closing, and one that only stepped beside the counter stood
   in that person's way out. Turned off with ``courtesy=False`` too.
+* A served person's way out: the courtesy reflex also steps aside when the NPC stands
+  next to a person the counter has served and nearer than them to their seat's exit
+  (``scripted: {exit: REGION}``): beside the counter, with the line on the other side,
+  it was the served shopper's only way out, and they and the next in line stood there
+  until closing.
 * A detour: if a ``toward`` move was stopped by another agent on the last tick, the
   next step follows a shortest path that goes around the agents standing there (the
   world's own ``step_toward`` ignores them and would push into a browser who stands
@@ -320,6 +325,27 @@ class MacroStep:
             if a.cell == a.prev_cell or a.still_ticks != 0 or a.cell not in row:
                 continue
             field = w.map.distance_field(a.goal.target)
+            if field[here] < field[a.cell]:
+                return True
+        return self._on_a_way_out()
+
+    def _on_a_way_out(self) -> bool:
+        """Whether the NPC stands next to a served person, nearer than them to their seat's exit.
+
+        A person the counter has served leaves for their seat's ``scripted: {exit: REGION}``;
+        an NPC standing beside the counter on their way out (the other way being the line)
+        held them there, and the next in line behind them, until closing.
+        """
+        w = self.world
+        here = w.agents[self.me].cell
+        row = w.map.step_to[here]
+        for a in w.agents:
+            if a.index == self.me or w.roles[a.id] != "person" or not a.served or a.cell not in row:
+                continue
+            out = a.seat.scripted.get("exit")
+            if not isinstance(out, str) or out not in w.map.regions or a.cell in w.map.regions[out]:
+                continue
+            field = w.map.distance_field(out)
             if field[here] < field[a.cell]:
                 return True
         return False

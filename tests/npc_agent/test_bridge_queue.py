@@ -115,6 +115,29 @@ def test_without_the_leaving_rule_the_served_npc_holds_the_counter_until_closing
         assert world.outcome()["reason"] == "end_condition", seed
 
 
+def test_an_npc_beside_the_counter_steps_off_a_served_shoppers_way_out(queue):
+    from game_server.world import Action, World
+    from npc_agent.grounding import MacroStep
+
+    for seed in range(3):
+        world = World(queue.world, seed)
+        # beside the counter, east of S: with the line south of S, the served shopper's only other way out
+        world.place({"npc_0": (7, 2), "player_0": (6, 2), "player_1": (6, 3)}, intentions=BOTH_QUEUING)
+        macro = MacroStep(world, "npc_0")
+        macro.start(None)
+        assert macro.tick() == Action.STAY, seed  # nobody served yet: it holds still
+        while not world.agent("player_0").served:
+            world.step({})
+        move = macro.tick()
+        assert move != Action.STAY, seed
+        world.step({"npc_0": move})
+        exit_field = world.map.distance_field("exit")
+        s, npc = world.agent("player_0").cell, world.agent("npc_0").cell
+        # every neighbour of S that leads toward the exit and is not the line is free now
+        ways = [j for j in world.map.step_to[s][1:5] if j >= 0 and exit_field[j] < exit_field[s]]
+        assert npc not in ways, seed
+
+
 def test_the_arena_counts_the_npcs_belief_resyncs_as_its_decision_log_shows_them(bridge, bridge_plan, tmp_path):
     from game_server.session_log import read_log
     from npc_agent.arena import play_arena_episode
