@@ -46,11 +46,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
-from scenarios.durations import DURATION_HINT, DurationError, TimeBase, parse_duration
 from scenarios.errors import ScenarioError
 from scenarios.loader import Scenario, load_scenario
 from scenarios.source import YamlDoc, parse_yaml
-from scenarios.town_agents import NpcSpec, QuestSpec, parse_npcs, parse_quests
+from scenarios.town_agents import NpcSpec, QuestSpec, duration_ticks, parse_npcs, parse_quests
 from scenarios.world_fields import FieldReader, show
 from scenarios.world_map import TILES, MapSpec, parse_map
 
@@ -354,7 +353,7 @@ def _zone(
         link_to = p.name(link["to"], lp + ("to",), "zone")
     cooldown_ticks = 0
     if "cooldown" in z:
-        cooldown_ticks = _ticks(p, zp + ("cooldown",), z["cooldown"], tick_hz)
+        cooldown_ticks = duration_ticks(p, zp + ("cooldown",), z["cooldown"], tick_hz)
     idle: dict[str, str] = {oid: o.initial for oid, o in world.objects.items()}
     if "idle" in z:
         ip = zp + ("idle",)
@@ -395,14 +394,6 @@ def _zone_scenario(doc: YamlDoc, p: FieldReader, zp: tuple[str | int, ...], z: d
             at = zp + ("set", key) if key in z.get("set", {}) else zp + ("set",)
             raise ScenarioError(doc.file, *doc.where(at), ".".join(map(str, zp + ("set",))), e.message) from None
         raise p.err(zp + ("scenario",), e.message) from None
-
-
-def _ticks(p: FieldReader, path: tuple[str | int, ...], raw: Any, tick_hz: float) -> int:
-    try:
-        seconds = parse_duration(raw, TimeBase(tick_hz=tick_hz), allow_zero=True)
-    except DurationError:
-        raise p.err(path, f"expected {DURATION_HINT}, got {show(raw)}") from None
-    return round(seconds * tick_hz)
 
 
 def _triggers(

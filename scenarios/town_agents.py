@@ -49,7 +49,16 @@ from scenarios.world_map import TILES, MapSpec
 if TYPE_CHECKING:
     from scenarios.town import ZoneSpec
 
-__all__ = ["CLIENT_KINDS", "MAX_STEPS", "NpcSpec", "QuestSpec", "StepSpec", "parse_npcs", "parse_quests"]
+__all__ = [
+    "CLIENT_KINDS",
+    "MAX_STEPS",
+    "NpcSpec",
+    "QuestSpec",
+    "StepSpec",
+    "duration_ticks",
+    "parse_npcs",
+    "parse_quests",
+]
 
 #: Most steps in one quest or routine.
 MAX_STEPS: Final = 64
@@ -112,7 +121,12 @@ class NpcSpec:
     role: str = "npc"
 
 
-def _ticks(p: FieldReader, path: tuple[str | int, ...], raw: Any, tick_hz: float) -> int:
+def duration_ticks(p: FieldReader, path: tuple[str | int, ...], raw: Any, tick_hz: float) -> int:
+    """A town file's duration field (``2 s``, ``500 ms``, zero allowed) in whole town ticks.
+
+    Raises:
+        ScenarioError: (through ``p``) naming the field if ``raw`` is not a duration.
+    """
     try:
         seconds = parse_duration(raw, TimeBase(tick_hz=tick_hz), allow_zero=True)
     except DurationError:
@@ -162,7 +176,7 @@ def parse_steps(
         p.keys(s, sp, ("zone", "to", "level", "text", "wait", "intention", "goal"))
         if ("zone" in s) == ("to" in s):
             raise p.err(sp, "a step is {zone: ZONE} or {to: [x, y], level: LEVEL}")
-        wait = _ticks(p, sp + ("wait",), s["wait"], tick_hz) if "wait" in s else 0
+        wait = duration_ticks(p, sp + ("wait",), s["wait"], tick_hz) if "wait" in s else 0
         text = s.get("text", "")
         if not isinstance(text, str):
             raise p.err(sp + ("text",), f"text must be a string, got {show(text)}")

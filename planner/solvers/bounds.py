@@ -18,7 +18,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from planner.solvers.model import Prepared
+from planner.solvers.model import Prepared, csr_segments
 
 __all__ = ["Sawtooth", "fib_q"]
 
@@ -225,13 +225,8 @@ class Sawtooth:
         ni = min(self._indexed, n)
         out: list[np.ndarray] = []
         if ni:
-            pp = self._pt_ptr
-            L = pp[supp + 1] - pp[supp]
-            total = int(L.sum())
-            if total:
-                offs = np.zeros(L.size, dtype=np.int64)
-                np.cumsum(L[:-1], out=offs[1:])
-                flat = np.arange(total) - np.repeat(offs - pp[supp], L)
+            L, flat = csr_segments(self._pt_ptr, supp)
+            if flat.size:
                 cnt = np.bincount(self._pt_ids[flat], minlength=ni)
                 out.append(np.flatnonzero(cnt == supp.size))
         if n > ni:
@@ -356,13 +351,8 @@ class Sawtooth:
         """Append the (row, point) pairs whose point support lies inside the row's, by the index."""
         n, ni = self._n, self._indexed
         if ni:
-            pp = self._pt_ptr
-            L = pp[cols + 1] - pp[cols]
-            total = int(L.sum())
-            if total:
-                offs = np.zeros(L.size, dtype=np.int64)
-                np.cumsum(L[:-1], out=offs[1:])
-                flat = np.arange(total) - np.repeat(offs - pp[cols], L)
+            L, flat = csr_segments(self._pt_ptr, cols)
+            if flat.size:
                 keys = np.repeat(rowid, L) * ni + self._pt_ids[flat]
                 cnt = np.bincount(keys, minlength=m * ni).reshape(m, ni)
                 rr, cc = np.nonzero(cnt == self._lens[:ni][None, :])

@@ -18,7 +18,7 @@ import scipy.sparse as sp
 from planner.core.errors import ModelError
 from planner.core.pomdp import POMDP
 
-__all__ = ["DENSE_O_MAX", "Prepared", "prepare", "require_discounted"]
+__all__ = ["DENSE_O_MAX", "Prepared", "csr_segments", "prepare", "require_discounted"]
 
 #: :attr:`Prepared.Od` (dense observation probabilities) is built up to this many entries.
 DENSE_O_MAX = 4_000_000
@@ -88,12 +88,7 @@ class Prepared:
         """
         S, A, Z = self.S, self.A, self.Z
         supp = np.flatnonzero(belief)
-        ip = self.Mall.indptr
-        L = ip[supp + 1] - ip[supp]
-        total = int(L.sum())
-        offs = np.zeros(L.size, dtype=np.int64)
-        np.cumsum(L[:-1], out=offs[1:])
-        flat = np.arange(total) - np.repeat(offs - ip[supp], L)
+        L, flat = csr_segments(self.Mall.indptr, supp)
         keys, inv = np.unique(self.Mall.indices[flat], return_inverse=True)
         data = np.bincount(inv, weights=self.Mall.data[flat] * np.repeat(belief[supp], L))
         rows = keys // S
@@ -125,6 +120,24 @@ class Prepared:
         return sp.csr_array((prod.data, prod.indices - o * S, indptr), shape=(N * Z, S))
 
 
+def csr_segments(indptr: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The entries of some rows of a csr structure, gathered in one pass.
+
+    Args:
+        indptr: the csr row pointer.
+        rows: the rows wanted (any order, repeats allowed).
+
+    Returns:
+        ``(lengths, flat)``: each row's entry count, and the positions in ``indices``/``data``
+        of all their entries, row after row.
+    """
+    L = indptr[rows + 1] - indptr[rows]
+    offs = np.zeros(L.size, dtype=np.int64)
+    np.cumsum(L[:-1], out=offs[1:])
+    flat = np.arange(int(L.sum())) - np.repeat(offs - indptr[rows], L)
+    return L, flat
+
+
 def prepare(pomdp: POMDP) -> Prepared:
     """Build the shared matrices of ``pomdp``.
 
@@ -144,11 +157,7 @@ def prepare(pomdp: POMDP) -> Prepared:
     for a in range(A):
         # every transition (s, s2) times every observation o that s2 can emit under a
         Ta, Oa = pomdp.T[a].tocoo(), O[a]
-        L = Oa.indptr[Ta.col + 1] - Oa.indptr[Ta.col]
-        total = int(L.sum())
-        offs = np.zeros(L.size, dtype=np.int64)
-        np.cumsum(L[:-1], out=offs[1:])
-        flat = np.arange(total) - np.repeat(offs - Oa.indptr[Ta.col], L)
+        L, flat = csr_segments(Oa.indptr, Ta.col)
         rows = np.repeat(Ta.row, L)
         cols = Oa.indices[flat].astype(np.int64) * S + np.repeat(Ta.col, L)
         vals = np.repeat(Ta.data, L) * Oa.data[flat]
