@@ -47,6 +47,8 @@ __all__ = [
     "Error",
     "Hello",
     "Look",
+    "OccurrenceEnd",
+    "OccurrenceStart",
     "ProtocolError",
     "Say",
     "ServerMessage",
@@ -66,7 +68,9 @@ __all__ = [
     "validate",
 ]
 
-PROTOCOL_VERSION: Final = 1
+#: 2 added the town's remote NPC messages (``hello.occurrences``, ``act``'s ``zone``/``number``/``seat``,
+#: ``occurrence_start``, ``occurrence_end``); a version 1 client never sees them.
+PROTOCOL_VERSION: Final = 2
 #: Largest incoming frame in bytes; bigger frames close the connection with 1009.
 MAX_FRAME_BYTES: Final = 4096
 #: The actions a client may send in ``act``.
@@ -74,7 +78,18 @@ ACTIONS: Final = ("stay", "north", "south", "east", "west", "interact")
 #: The roles a client may ask for in ``hello``.
 ROLES: Final = ("player", "npc", "observer")
 CLIENT_TYPES: Final = ("hello", "act", "say", "emote", "answer", "bye", "look")
-SERVER_TYPES: Final = ("welcome", "state", "chat", "episode_end", "error", "town_welcome", "town_state", "description")
+SERVER_TYPES: Final = (
+    "welcome",
+    "state",
+    "chat",
+    "episode_end",
+    "error",
+    "town_welcome",
+    "town_state",
+    "description",
+    "occurrence_start",
+    "occurrence_end",
+)
 
 Role: TypeAlias = Literal["player", "npc", "observer"]
 JsonDict: TypeAlias = dict[str, Any]
@@ -111,13 +126,22 @@ class Hello:
     secret: str | None = None
     #: what drives the client (``comity npc`` sends its controller kind); the session log records it
     controller: str | None = None
+    #: town only, role ``npc``: hold a town NPC of a client kind and be sent the occurrences it plays
+    occurrences: bool | None = None
 
 
 @dataclass(frozen=True, slots=True)
 class Act:
-    """The action for the next tick."""
+    """The action for the next tick.
+
+    In a town, a held NPC playing an occurrence may name it (``zone``, ``number`` and
+    ``seat``, all three or none): the host refuses the action unless the NPC plays that
+    seat of that occurrence now, so a late action never moves it on the streets."""
 
     action: str
+    zone: str | None = None
+    number: int | None = None
+    seat: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -268,7 +292,56 @@ class Description:
     zones: tuple[str, ...]
 
 
-ServerMessage: TypeAlias = Welcome | State | Chat | EpisodeEnd | Error | TownWelcome | TownState | Description
+@dataclass(frozen=True, slots=True)
+class OccurrenceStart:
+    """Town only, to the holder of a town NPC that asked for its occurrences: it was cast into ``seat``.
+
+    ``state`` frames of the occurrence's own world (scenario coordinates, the world's
+    tick, ``you`` the seat) follow, one per world tick, until :class:`OccurrenceEnd`."""
+
+    zone: str
+    number: int
+    scenario: str
+    content_hash: str
+    overrides: dict[str, str]
+    seat: str
+    role: str
+    intention: str | None
+    seats: dict[str, str]
+    tick_hz: float
+    map: tuple[str, ...]
+    at: tuple[int, int]
+    level: str
+    tick: int
+
+
+@dataclass(frozen=True, slots=True)
+class OccurrenceEnd:
+    """Town only: the occurrence the held NPC played is over (the world's outcome and metrics)."""
+
+    zone: str
+    number: int
+    seat: str
+    reason: str
+    goal_reached: bool
+    outcome: JsonDict
+    metrics: JsonDict
+    ticks: int
+    tick: int
+
+
+ServerMessage: TypeAlias = (
+    Welcome
+    | State
+    | Chat
+    | EpisodeEnd
+    | Error
+    | TownWelcome
+    | TownState
+    | Description
+    | OccurrenceStart
+    | OccurrenceEnd
+)
 
 _SERVER_CLASSES: Final[dict[str, type]] = {
     "welcome": Welcome,
@@ -279,6 +352,8 @@ _SERVER_CLASSES: Final[dict[str, type]] = {
     "town_welcome": TownWelcome,
     "town_state": TownState,
     "description": Description,
+    "occurrence_start": OccurrenceStart,
+    "occurrence_end": OccurrenceEnd,
 }
 _TYPE_OF: Final[dict[type, str]] = {v: k for k, v in _SERVER_CLASSES.items()} | {
     Hello: "hello",
@@ -327,6 +402,12 @@ def _field_error(exc: fastjsonschema.JsonSchemaValueException, obj: JsonDict) ->
         extra = sorted(k for k in obj if k not in props)
         name = str(extra[0]) if extra else None
         return ProtocolError("invalid", f"unknown field {name!r} in {obj['type']}", name)
+    if exc.rule == "dependencies" and not path and isinstance(exc.rule_definition, dict):
+        for key, need in exc.rule_definition.items():
+            missing = [n for n in need if key in obj and n not in obj]
+            if missing:
+                together = ", ".join([key, *need])
+                return ProtocolError("invalid", f"missing field {missing[0]!r}: {together} go together", missing[0])
     text = exc.message
     text = text.replace("data." + where, where, 1) if where else text.replace("data", "message", 1)
     return ProtocolError("invalid", f"field {where!r}: {text}" if where else text, where or None)
@@ -441,9 +522,10 @@ def parse_client(text: str | bytes) -> ClientMessage:
             obj.get("instance"),
             obj.get("secret"),
             obj.get("controller"),
+            obj.get("occurrences"),
         )
     if kind == "act":
-        return Act(obj["action"])
+        return Act(obj["action"], obj.get("zone"), obj.get("number"), obj.get("seat"))
     if kind == "say":
         return Say(obj["text"])
     if kind == "emote":
@@ -538,6 +620,35 @@ def parse_server(text: str | bytes) -> ServerMessage:
             tuple(obj["here"]),
             tuple(obj["objects"]),
             tuple(obj["zones"]),
+        )
+    if kind == "occurrence_start":
+        return OccurrenceStart(
+            obj["zone"],
+            obj["number"],
+            obj["scenario"],
+            obj["content_hash"],
+            dict(obj["overrides"]),
+            obj["seat"],
+            obj["role"],
+            obj["intention"],
+            dict(obj["seats"]),
+            obj["tick_hz"],
+            tuple(obj["map"]),
+            (obj["at"][0], obj["at"][1]),
+            obj["level"],
+            obj["tick"],
+        )
+    if kind == "occurrence_end":
+        return OccurrenceEnd(
+            obj["zone"],
+            obj["number"],
+            obj["seat"],
+            obj["reason"],
+            obj["goal_reached"],
+            obj["outcome"],
+            obj["metrics"],
+            obj["ticks"],
+            obj["tick"],
         )
     return Error(obj["code"], obj["message"], obj.get("field"))
 

@@ -634,6 +634,13 @@ class GameServer:
         if isinstance(msg, protocol.Hello):
             if self._stopping:
                 raise JoinError("shutting_down", "the server is shutting down")
+            if msg.occurrences:
+                raise JoinError(
+                    "invalid",
+                    "field 'occurrences': this server hosts single encounters, not a town "
+                    "(a town NPC's occurrences come from comity serve --town)",
+                    "occurrences",
+                )
             address = _address(client.ws)
             self._check_hello(msg, address)
             inst, seat, token = self.lobby.place(client, msg, address)

@@ -99,6 +99,38 @@ class ShadowWorld:
         w.tick = int(state.tick)
         return w
 
+    def start(self, state: protocol.State, intentions: dict[str, str] | None = None) -> World:
+        """Begin from an encounter's first frame: seats placed where the frame has them (``World.place``,
+        as a town occurrence places its cast), with the given intentions (the NPC's own, from its
+        routine), and the objects in the frame's states; no move is inferred from the scenario's
+        spawns. A frame after tick 0 (joined mid-encounter) is synced instead.
+
+        Raises:
+            ValueError: if the frame's cells cannot be placed (unwalkable, shared) or an
+                intention is not one of its seat's values.
+        """
+        from game_server.world import WorldError
+
+        w = self.world
+        cells = {}
+        for ent in state.entities:
+            if ent.get("id") in self._index:
+                x, y = ent["pos"]
+                cells[str(ent["id"])] = (int(x), int(y))
+        try:
+            w.place(cells, intentions=intentions or {})
+        except WorldError as exc:
+            raise ValueError(f"the encounter's first state cannot be placed: {exc}") from None
+        if int(state.tick) == 0:
+            for od in state.objects:
+                obj = w.objects.get(od.get("id"))
+                if obj is not None and od.get("state") != obj.state:
+                    obj.state = od["state"]
+                    obj.blocks = obj.state in obj.spec.blocking
+            w._update_blocked()
+            return w
+        return self.sync(state)
+
 
 class RemoteNPC:
     """Plays the NPC seat of a server over a websocket.

@@ -48,6 +48,9 @@ class TownAgent:
         walker: its walking state (blocked and waiting ticks).
         occurrences: occurrences it took part in.
         goals: of those, the ones whose goal it reached.
+        reported: for a client kind, the controller its holder says it runs (the
+            ``hello``'s ``controller``: a remote NPC's policy), while a client holds it;
+            the occurrences it is cast into record it (``remote:pogsmdp``).
     """
 
     id: str
@@ -56,6 +59,15 @@ class TownAgent:
     walker: Walker = field(default_factory=Walker)
     occurrences: int = 0
     goals: int = 0
+    reported: str | None = None
+
+    def client_label(self) -> tuple[str, str]:
+        """``(kind, controller)`` an occurrence records for this client-held agent's seat:
+        ``("remote:pogsmdp", "client:pogsmdp")`` when its holder reported a controller, else
+        ``("remote", "client")``."""
+        if self.reported:
+            return f"{self.kind}:{self.reported}", f"client:{self.reported}"
+        return self.kind, "client"
 
     @property
     def client(self) -> bool:

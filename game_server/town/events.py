@@ -57,7 +57,8 @@ class OccurrenceStarted(Event):
 
     ``intentions``: town id -> the intention their quest or routine set for their seat
     (the others' the world drew); ``kinds``: town id -> the controller name that plays
-    a town agent's seat.
+    a town agent's seat (for a client-held one, its kind and the controller its holder
+    reported: ``remote:pogsmdp``).
     """
 
     type: ClassVar[str] = "occurrence_started"

@@ -26,6 +26,15 @@ Rules of this module:
   ``positions_every`` ticks) and one session log per finished occurrence
   (:func:`game_server.town.logs.write_occurrence_log`). A log that cannot be written
   makes the host *degraded* (``/healthz`` says so); the town goes on without logs.
+- A connection holding a town NPC of a client kind that asked for its occurrences
+  (``hello`` with ``occurrences: true``: a remote NPC, ``comity npc --town``) is told
+  when the NPC is cast into an occurrence (``occurrence_start``: zone, number, scenario
+  and its content hash, its seat and intention), then gets the occurrence's own
+  ``state`` frames (the scenario's world, as a per-encounter NPC sees it; ``goal_reached``
+  kept out) instead of ``town_state`` until ``occurrence_end`` (outcome, its goal).
+  Only the holder of that NPC gets them. An ``act`` naming an occurrence (``zone``,
+  ``number``, ``seat``) is refused unless the NPC plays that seat of that occurrence
+  now (``wrong_occurrence``, ``not_your_seat``): a late one never moves it on the streets.
 - An exception in a tick is logged and that tick's states are skipped; the town
   and every connection go on.
 """
@@ -45,6 +54,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from game_server import protocol
+from game_server.broadcast import PRIVATE_EVENTS
 from game_server.seats import JoinError, Member, TickStats
 from game_server.session_log import LogWriteError
 from game_server.tick_schedule import TickSchedule
@@ -121,8 +131,23 @@ class _Bucket:
 
 
 @dataclass(slots=True)
+class _Playing:
+    """The occurrence a held NPC that follows its occurrences plays, and the last world tick sent."""
+
+    occurrence: Any
+    zone: str
+    number: int
+    seat: str
+    sent: int = -1
+
+
+@dataclass(slots=True)
 class _Person:
-    """A connected (or held) person: their connection, token, pending action and chat bucket."""
+    """A connected (or held) person: their connection, token, pending action and chat bucket.
+
+    ``follows``: a held town NPC's connection asked for its occurrences (``hello.occurrences``);
+    ``playing``: the occurrence it is being sent, if any; ``acts``: actions accepted from it;
+    ``occurrence_states``: occurrence ``state`` frames sent to it."""
 
     pid: str
     name: str
@@ -133,6 +158,10 @@ class _Person:
     action: str = "stay"
     held_until: float | None = None
     notices: list[str] = field(default_factory=list)
+    follows: bool = False
+    playing: _Playing | None = None
+    acts: int = 0
+    occurrence_states: int = 0
 
 
 class TownHost:
@@ -234,6 +263,9 @@ class TownHost:
                 ``observer``; ``npc_taken`` for a town NPC of a client kind another
                 connection holds; ``too_many_people`` over the per-address limit; ``town_full``
                 when the town is full (or the spawn is taken); ``shutting_down`` after close.
+                With ``occurrences`` (a remote NPC): ``invalid`` unless the role is ``npc``,
+                ``no_town_npc`` when the name is no town NPC's id, ``npc_not_client`` when
+                that NPC's kind is one the town drives itself.
 
         A hello with role ``npc`` (the server checked its secret) whose name is the id of
         a town NPC of a client kind (``person``, ``remote``, ``client``) holds that NPC:
@@ -248,6 +280,7 @@ class TownHost:
                 raise JoinError("bad_token", "field 'token': nobody in the town holds this token", "token")
             p = self.people[pid]
             old, p.member, p.held_until = p.member, member, None
+            p.follows, p.playing = bool(hello.occurrences) and pid in self.town.agents, None  # told again
             if old is not None and old is not member:
                 old.close_soon(1008, "replaced by a newer connection")
             self._tell("rejoined", pid=pid, name=p.name)
@@ -255,20 +288,36 @@ class TownHost:
         if hello.role == "observer":
             raise JoinError("no_observers", "field 'role': a town has no observers; join as a player", "role")
         agent = self.town.agents.get(hello.name) if hello.role == "npc" else None
+        if hello.occurrences:
+            self._check_follower(hello, agent)
         if agent is not None and agent.client:  # a town NPC of a client kind: this connection holds it
             if agent.id in self.people:
                 raise JoinError("npc_taken", f"the town NPC {agent.id!r} is held by another connection", "name")
             token = secrets.token_urlsafe(16)
             name = self.town.people[agent.id].name
             self.people[agent.id] = _Person(
-                agent.id, name, token, address, member, _Bucket(self.config.chat_rate, self.config.chat_burst)
+                agent.id,
+                name,
+                token,
+                address,
+                member,
+                _Bucket(self.config.chat_rate, self.config.chat_burst),
+                follows=bool(hello.occurrences),
             )
             self._tokens[token] = agent.id
+            self.town.hold(agent.id, hello.controller)
             self.joins += 1
             self._write(
                 "event",
                 self.town.tick,
-                {"type": "npc_held", "tick": self.town.tick, "person": agent.id, "kind": agent.kind},
+                {
+                    "type": "npc_held",
+                    "tick": self.town.tick,
+                    "person": agent.id,
+                    "kind": agent.kind,
+                    "controller": hello.controller,
+                    "occurrences": bool(hello.occurrences),
+                },
             )
             self._tell("joined", pid=agent.id, name=name)
             return agent.id, token
@@ -293,6 +342,29 @@ class TownHost:
         self.joins += 1
         self._tell("joined", pid=pid, name=hello.name)
         return pid, token
+
+    def _check_follower(self, hello: protocol.Hello, agent: Any) -> None:
+        """Refuse a hello asking for occurrences unless it names a town NPC of a client kind (role ``npc``)."""
+        if hello.role != "npc":
+            raise JoinError(
+                "invalid", "field 'occurrences': only a hello with role npc holding a town NPC asks for them", "role"
+            )
+        held = sorted(a.id for a in self.town.agents.values() if a.client)
+        if agent is None:
+            known = ", ".join(sorted(self.town.agents)) or "none"
+            raise JoinError(
+                "no_town_npc",
+                f"field 'name': the town has no NPC {hello.name!r} (its NPCs: {known}; "
+                f"held by clients: {', '.join(held) or 'none'})",
+                "name",
+            )
+        if not agent.client:
+            raise JoinError(
+                "npc_not_client",
+                f"field 'name': the town NPC {agent.id!r} is of kind {agent.kind!r}: the town drives it; "
+                f"start the server with --npc-kinds {agent.id}=remote to hold it from a client",
+                "name",
+            )
 
     def _level_rows(self) -> dict[str, tuple[str, ...]]:
         """Every level's static map rows (:func:`gm_rows`), built once (a crowd joining asks for them each)."""
@@ -321,9 +393,42 @@ class TownHost:
             )
         )
 
-    def act(self, pid: str, action: str) -> None:
-        """Record ``pid``'s action for the next tick (the last one before a tick wins)."""
-        self.people[pid].action = action
+    def act(
+        self, pid: str, action: str, zone: str | None = None, number: int | None = None, seat: str | None = None
+    ) -> None:
+        """Record ``pid``'s action for the next tick (the last one before a tick wins).
+
+        Args:
+            pid: who acts.
+            action: an action name.
+            zone, number, seat: the occurrence and seat the action is for (all or none).
+
+        Raises:
+            JoinError: for an action naming an occurrence: ``wrong_occurrence`` unless ``pid``
+                takes part in occurrence ``number`` of ``zone`` now (a late action, or another
+                one's); ``not_your_seat`` when its seat there is not ``seat``. The action is
+                dropped; nothing else changes.
+        """
+        if zone is not None or number is not None or seat is not None:
+            p = self.town.people.get(pid)
+            occ = self.town.zones[p.zone].occurrence if p is not None and p.zone is not None else None
+            if occ is None or p is None or p.zone != zone or occ.number != number:
+                now = "none" if occ is None or p is None else f"{p.zone} #{occ.number}"
+                raise JoinError(
+                    "wrong_occurrence",
+                    f"field 'zone': you do not take part in {str(zone)[:40]!r} #{number} (now: {now}); action dropped",
+                    "zone",
+                )
+            mine = occ.seat_of.get(pid)
+            if mine != seat:
+                raise JoinError(
+                    "not_your_seat",
+                    f"field 'seat': your seat in {zone} #{number} is {mine!r}, not {str(seat)[:40]!r}; action dropped",
+                    "seat",
+                )
+        p = self.people[pid]
+        p.action = action
+        p.acts += 1
 
     def chat(self, pid: str, kind: str, text: str) -> None:
         """Queue a local ``say`` or ``emote`` for the next tick.
@@ -380,6 +485,7 @@ class TownHost:
         p = self.people.pop(pid)
         self._tokens.pop(p.token, None)
         if pid in self.town.agents:  # a held town NPC stays in the town: its routine walks it again
+            self.town.release(pid)
             self._write("event", self.town.tick, {"type": "npc_released", "tick": self.town.tick, "person": pid})
             self._tell("left", pid=pid, name=p.name)
             return
@@ -467,6 +573,8 @@ class TownHost:
         self._after_step(events)
         stamp = time.time()
         for p in self.people.values():
+            if p.follows and p.member is not None and self._follow(p, events, stamp):
+                continue  # it is sent its occurrence's state instead of the town's
             if p.member is None:
                 continue
             try:
@@ -486,6 +594,94 @@ class TownHost:
                 self.town.tick / self.town.tick_hz,
                 self.town.snapshot(),
             )
+
+    def _follow(self, p: _Person, events: list[Any], stamp: float) -> bool:
+        """Send a held NPC that follows its occurrences what its occurrence did this tick.
+
+        The end of the occurrence it was sent (its last ``state``, then ``occurrence_end``),
+        the start of a new one (``occurrence_start``, then the ``state`` the NPC's controller
+        starts from), and on every world tick of the occurrence a ``state`` of its world with
+        that tick's public events. Returns whether it plays an occurrence now (no
+        ``town_state`` then: a droppable frame would replace its unsent occurrence state).
+        """
+        assert p.member is not None
+        pl = p.playing
+        if pl is not None:
+            occ = pl.occurrence
+            if occ.world.tick != pl.sent:
+                self._send_occurrence_state(p, pl, events, stamp)
+            if occ.done:
+                rec = occ.record
+                outcome = rec.outcome or {}
+                me = (outcome.get("agents") or {}).get(pl.seat) or {}
+                p.member.push(
+                    protocol.encode(
+                        protocol.OccurrenceEnd(
+                            pl.zone,
+                            pl.number,
+                            pl.seat,
+                            str(rec.reason or ""),
+                            bool(me.get("goal_reached")),
+                            outcome,
+                            rec.metrics or {},
+                            int(occ.world.tick),
+                            int(self.town.tick),
+                        )
+                    )
+                )
+                p.playing = pl = None
+        person = self.town.people.get(p.pid)
+        if pl is None and person is not None and person.zone is not None:
+            zs = self.town.zones[person.zone]
+            occ = zs.occurrence
+            if occ is None or p.pid not in occ.seat_of:
+                return False
+            z = zs.spec
+            seat = occ.seat_of[p.pid]
+            world = occ.world
+            p.member.push(
+                protocol.encode(
+                    protocol.OccurrenceStart(
+                        z.id,
+                        occ.number,
+                        z.scenario.name,
+                        z.scenario.content_hash,
+                        {str(k): str(v) for k, v in dict(z.scenario.overrides).items()},
+                        seat,
+                        str(world.roles[seat]),
+                        occ.intentions.get(seat),
+                        {a: str(r) for a, r in world.roles.items()},
+                        float(world.tick_hz),
+                        tuple(world.map_rows()),
+                        (int(z.at[0]), int(z.at[1])),
+                        z.level,
+                        int(self.town.tick),
+                    )
+                )
+            )
+            p.playing = pl = _Playing(occ, z.id, occ.number, seat)
+            self._send_occurrence_state(p, pl, [], stamp, quest=world.quest(seat))
+        return pl is not None
+
+    def _send_occurrence_state(
+        self, p: _Person, pl: _Playing, events: list[Any], stamp: float, quest: Any = None
+    ) -> None:
+        """One ``state`` frame of ``pl``'s occurrence world for ``p`` (this tick's public events of that occurrence)."""
+        assert p.member is not None
+        world = pl.occurrence.world
+        snap = world.snapshot()
+        mine = [
+            e.event
+            for e in events
+            if e.type == "zone_event" and e.zone == pl.zone and e.number == pl.number
+            if e.event.get("type") not in PRIVATE_EVENTS
+        ]
+        shared = protocol.state_shared_part(
+            int(world.tick), snap.get("entities", []), snap.get("objects", []), mine, snap.get("timers"), stamp
+        )
+        p.member.push_state(protocol.encode_state(shared, pl.seat, [], quest))
+        pl.sent = int(world.tick)
+        p.occurrence_states += 1
 
     def _after_step(self, events: list[Any]) -> None:
         """Log the tick's town events, write finished occurrences' logs, queue the notices people get."""

@@ -6,7 +6,9 @@ line per world tick, footer, hash chain). The header adds what a town occurrence
 has that a server instance does not: ``placements`` (where each seat started) and
 ``intentions`` (the seats whose intention a quest or routine set; the replay
 applies both with :meth:`game_server.world.World.place`) and, in
-``conditions``, the town, zone, occurrence number and the extras' controller. A
+``conditions``, the town, zone, occurrence number, the extras' controller and who
+played the NPC seat (``npc``: a town agent's kind, ``remote:pogsmdp`` for a remote NPC
+that reported its policy, with ``npc_client``). A
 tick's ``time`` is town time (town ticks over the town's rate): the town has no clock.
 """
 
@@ -21,6 +23,22 @@ from scenarios.errors import ScenarioError
 from scenarios.loader import load_scenario, resolve_scenario_path
 
 __all__ = ["write_occurrence_log"]
+
+
+def _conditions(record: OccurrenceRecord, town: str, extras: str) -> dict[str, object]:
+    """The header's conditions: the town, zone, occurrence and extras; ``npc``, the kind that played the
+    scenario's NPC seat (``pogsmdp:...`` for a town agent, ``remote:pogsmdp`` for a remote NPC that
+    reported its policy, ``client`` for a person, the extras' controller for an extra), as a
+    per-encounter log's ``conditions.npc``, so ``comity analyze`` groups by it; ``npc_client``, the
+    controller a client holding the NPC seat reported."""
+    cond: dict[str, object] = {"town": town, "zone": record.zone, "occurrence": record.number, "extras": extras}
+    npc = next((s for s in record.seats.values() if s["role"] == "npc"), None)
+    if npc is not None:
+        cond["npc"] = npc["kind"]
+        controller = str(npc["controller"])
+        if controller.startswith("client:"):
+            cond["npc_client"] = controller.split(":", 1)[1]
+    return cond
 
 
 def write_occurrence_log(
@@ -63,7 +81,7 @@ def write_occurrence_log(
             instance=instance,
             tick_hz=record.tick_hz,
             overrides=dict(record.overrides),
-            conditions={"town": town, "zone": record.zone, "occurrence": record.number, "extras": extras},
+            conditions=_conditions(record, town, extras),
             versions=software_versions(),
             seats={
                 seat: {
@@ -91,7 +109,7 @@ def write_occurrence_log(
                         "seat": c["seat"],
                         "event": c["event"],
                         "participant": c["participant"],
-                        "controller": "local",
+                        "controller": c.get("controller", "local"),
                     }
                 )
             log.write(

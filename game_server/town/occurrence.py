@@ -117,6 +117,9 @@ class Occurrence:
             from what it sees now); the other cast seats take their person's actions.
         intentions: cast town id -> the intention their seat plays with (a quest's),
             set on the world with :meth:`World.place`.
+        clients: cast town id -> ``(kind, controller)`` the record names for a seat a
+            client-held town agent plays (``("remote:pogsmdp", "client:pogsmdp")``); other
+            client seats are ``("client", "client")``.
 
     Raises:
         ValueError: if the cast cannot be placed, an extra finds no free cell, or the
@@ -135,6 +138,7 @@ class Occurrence:
         *,
         drivers: Mapping[str, str] | None = None,
         intentions: Mapping[str, str] | None = None,
+        clients: Mapping[str, tuple[str, str]] | None = None,
     ) -> None:
         assert zone.scenario.world is not None
         spec = zone.scenario.world
@@ -169,6 +173,7 @@ class Occurrence:
             elif a.id not in self.who:
                 self.controllers[a.id] = build_controller(extras, ControllerContext(a.id, zone.scenario))
         self.pending: dict[str, Action] = {}
+        labels = {self.seat_of[pid]: label for pid, label in (clients or {}).items() if pid in self.seat_of}
         self.record = OccurrenceRecord(
             zone=zone.id,
             number=number,
@@ -183,8 +188,8 @@ class Occurrence:
                 a.id: {
                     "role": a.role,
                     "participant": self.who.get(a.id),
-                    "controller": "local" if a.id in self.controllers else "client",
-                    "kind": self.drivers.get(a.id, "client" if a.id in self.who else extras),
+                    "controller": "local" if a.id in self.controllers else labels.get(a.id, ("client", "client"))[1],
+                    "kind": self.drivers.get(a.id, labels.get(a.id, ("client", ""))[0] if a.id in self.who else extras),
                 }
                 for a in self.world.agents
             },
@@ -285,6 +290,29 @@ class Occurrence:
             {"tick": self.world.tick, "town_tick": town_tick, "seat": seat, "event": "bye", "participant": pid}
         )
         return seat
+
+    def client_changed(self, pid: str, kind: str, controller: str, event: str, town_tick: int) -> None:
+        """A client took (``event`` ``join``) or let go of (``drop``) a cast town agent mid-occurrence.
+
+        A seat change is kept (``controller``: what drives the seat from then on); a seat nobody
+        held when it started (a bare ``client``) takes the joining client's ``kind`` and
+        ``controller`` in the record's seats, so the log names who played it."""
+        seat = self.seat_of.get(pid)
+        if seat is None or seat in self.controllers:
+            return
+        if event == "join" and self.record.seats[seat]["controller"] == "client":
+            self.record.seats[seat]["kind"] = kind
+            self.record.seats[seat]["controller"] = controller
+        self.record.seat_changes.append(
+            {
+                "tick": self.world.tick,
+                "town_tick": town_tick,
+                "seat": seat,
+                "event": event,
+                "participant": pid,
+                "controller": controller,
+            }
+        )
 
     def cell_of(self, pid: str) -> Cell:
         """Where a participant stands, in the scenario map's coordinates."""

@@ -103,7 +103,7 @@ class TownServer(GameServer):
         if isinstance(msg, protocol.Bye) or pid is None or pid not in host.people:
             return
         if isinstance(msg, protocol.Act):
-            host.act(pid, msg.action)
+            host.act(pid, msg.action, msg.zone, msg.number, msg.seat)
         elif isinstance(msg, protocol.Say):
             host.chat(pid, "say", msg.text)
         elif isinstance(msg, protocol.Emote):

@@ -323,6 +323,43 @@ class TownWorld:
         self._pending.append(AgentAdded(self.tick, pid, kind, tuple(s.text for s in steps)))
         return cell
 
+    def hold(self, pid: str, reported: str | None) -> None:
+        """A client holds the town agent ``pid`` of a client kind now, running ``reported`` (its
+        ``hello``'s controller, or ``None``): the occurrences it is cast into record it
+        (``remote:pogsmdp``); one running now records a ``join`` seat change.
+
+        Raises:
+            TownError: if ``pid`` is no agent of a client kind.
+        """
+        ag = self._client_agent(pid)
+        ag.reported = reported
+        self._seat_change(pid, "join")
+
+    def release(self, pid: str) -> None:
+        """The client holding ``pid`` let go: a running occurrence records a ``drop`` (its seat stays put
+        until the occurrence ends; the routine walks it on the streets).
+
+        Raises:
+            TownError: if ``pid`` is no agent of a client kind.
+        """
+        self._client_agent(pid).reported = None
+        self._seat_change(pid, "drop")
+
+    def _client_agent(self, pid: str) -> TownAgent:
+        ag = self.agents.get(pid)
+        if ag is None or not ag.client:
+            raise TownError(f"{pid!r} is no town agent of a client kind")
+        return ag
+
+    def _seat_change(self, pid: str, event: str) -> None:
+        p = self.people.get(pid)
+        if p is None or p.zone is None:
+            return
+        occ = self.zones[p.zone].occurrence
+        if occ is not None:
+            kind, controller = self.agents[pid].client_label()
+            occ.client_changed(pid, kind, controller, event, self.tick)
+
     def warm_up(self) -> int:
         """Build, once, every controller an agent's kind would play each zone's NPC seat with.
 
@@ -571,9 +608,21 @@ class TownWorld:
             value = errand.intention_for(z.id) if errand is not None else None
             if value is not None and value in seats[seat].goals:
                 intentions[pid] = value
+        clients = {
+            pid: self.agents[pid].client_label() for pid in cast if pid in self.agents and self.agents[pid].client
+        }
         try:
             occ = Occurrence(
-                z, number, seed, tick, self.tick_hz, cast, self.extras, drivers=drivers, intentions=intentions
+                z,
+                number,
+                seed,
+                tick,
+                self.tick_hz,
+                cast,
+                self.extras,
+                drivers=drivers,
+                intentions=intentions,
+                clients=clients,
             )
         except ValueError:
             return  # no free cell for an extra: wait
@@ -590,7 +639,7 @@ class TownWorld:
                 {pid: c[0] for pid, c in cast.items()},
                 tuple(free),
                 intentions,
-                drivers,
+                {**drivers, **{pid: label[0] for pid, label in clients.items()}},
             )
         )
         for pid in cast:

@@ -14,10 +14,12 @@ from websockets.asyncio.client import ClientConnection, connect
 
 
 @contextlib.asynccontextmanager
-async def running_town(tmp_path: Path | None, **kw: Any) -> AsyncIterator[Any]:
+async def running_town(tmp_path: Path | None, *, ticking: bool = True, **kw: Any) -> AsyncIterator[Any]:
     """A started town server (harbour, 50 ticks a second, its planning NPCs with small solves) on a free
-    loopback port; stopped on exit."""
+    loopback port; stopped on exit. ``ticking=False``: it listens but its town steps only when the test
+    calls ``server.host.tick()`` (lockstep: the run is a function of the seed and what clients send)."""
     from comity.commands._town_serve import build_town_server
+    from game_server.server import GameServer
     from tests.conftest import quick_town_kinds
 
     limits = {"npc_secret": NPC_SECRET, **kw.pop("limits", {})}
@@ -31,7 +33,10 @@ async def running_town(tmp_path: Path | None, **kw: Any) -> AsyncIterator[Any]:
         kinds={**quick_town_kinds(town), **kw.pop("kinds", {})},
         **kw,
     )
-    await server.start()
+    if ticking:
+        await server.start()
+    else:
+        await GameServer.start(server)  # the listener only: no tick task
     try:
         yield server
     finally:
