@@ -235,8 +235,9 @@ class RemoteNPC:
                     if isinstance(msg, protocol.TownWelcome):
                         raise ValueError(
                             f"the server hosts the town {msg.town!r}, not one {self.scenario.name!r} encounter: "
-                            "comity npc plays one encounter's NPC seat; the town drives its own NPCs, and a "
-                            "client joins one as an NPC with comity client --role npc --secret SECRET"
+                            "hold a town NPC of a client kind (comity serve --town --npc-kinds NAME=remote) with "
+                            "comity npc URL --town --name NAME, or join as an NPC with "
+                            "comity client --role npc --secret SECRET"
                         )
                     if isinstance(msg, protocol.Welcome):
                         if msg.scenario != self.scenario.name:

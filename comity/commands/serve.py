@@ -420,6 +420,12 @@ def _run_town(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         print(_npc_line(srv), file=sys.stderr)
+        for npc in sorted(a.id for a in srv.host.town.agents.values() if a.client):
+            print(  # how to hold each town NPC of a client kind from another process
+                f"comity serve: town NPC {npc} waits for a client: comity npc ws://{args.host}:{srv.port} --town "
+                f"--name {npc} --policy pogsmdp --secret SECRET (or comity client ... --role npc --name {npc})",
+                file=sys.stderr,
+            )
 
     return _serve(server, ready, quiet=args.quiet)
 

@@ -94,7 +94,7 @@ def test_remote_npc_refuses_a_town_server_saying_how_to_join_a_town_as_an_npc(tm
         finally:
             await server.stop()
 
-    with pytest.raises(ValueError, match="hosts the town 'harbour'.*--role npc"):
+    with pytest.raises(ValueError, match="hosts the town 'harbour'.*comity npc URL --town --name NAME.*--role npc"):
         asyncio.run(main())
 
 
