@@ -81,13 +81,14 @@ class AlphaSet:
             self.kids = kids
 
     @classmethod
-    def blind(cls, pomdp: POMDP, deadline: float = math.inf) -> AlphaSet:
+    def blind(cls, pomdp: POMDP, deadline: float = math.inf, tol: float = 1e-9) -> AlphaSet:
         """The blind policies' vectors (:func:`~planner.solvers.mdp.blind_lower_bound`), one per action.
 
         Args:
             pomdp: the model; must be discounted.
             deadline: a ``time.perf_counter()`` value at which to stop improving them
                 (they are lower bounds whenever they stop).
+            tol: stop once they are this close to the blind policies' values.
 
         Returns:
             A set whose vector ``a`` is "always take action ``a``", labelled with action ``a``.
@@ -95,7 +96,7 @@ class AlphaSet:
         Raises:
             planner.core.errors.ModelError: if the model is undiscounted.
         """
-        alphas = blind_lower_bound(pomdp, deadline=deadline)
+        alphas = blind_lower_bound(pomdp, tol=tol, deadline=deadline)
         return cls(alphas, np.arange(alphas.shape[0]))
 
     def __len__(self) -> int:

@@ -91,9 +91,13 @@ def sample_beliefs(
 
     Returns:
         ``(n, S)`` csr beliefs, duplicates removed (so possibly fewer than ``n`` if the
-        reachable set is smaller, or time ran out).
+        reachable set is smaller, time ran out, or the walks stopped finding new
+        beliefs: fewer than ``window`` in the last ``window`` steps, e.g. on a 2-state
+        model whose 87 reachable beliefs trickled in over 600 steps, 0.5 s).
     """
     S = prep.S
+    window = 10
+    recent: list[int] = []
     found = [sp.csr_array(prep.initial[None, :])]
     count = 1
     cur = np.tile(prep.initial, (walkers, 1))
@@ -113,6 +117,9 @@ def sample_beliefs(
                 seen.add(key)
                 new.append(row.copy())
         stale = 0 if new else stale + 1
+        recent.append(len(new))
+        if len(recent) >= window and sum(recent[-window:]) < window:
+            break
         if new:
             found.append(sp.csr_array(np.vstack(new)))
             count += len(new)

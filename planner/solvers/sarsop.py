@@ -228,13 +228,17 @@ class SARSOPSolver:
         max_iterations: stop after this many trials (``None``: no limit).
         stage_share: the share of time given to Perseus stages over the beliefs met so
             far (random-walk samples plus every trial's path); 0 runs trials only.
-        n_sample: random-walk beliefs sampled at the start for those stages.
+        n_sample: random-walk beliefs sampled at the start for those stages (for at
+            most 0.1 s or 5% of ``time_limit``: in the first second of a long run they
+            used to take up to 0.5 s).
         seed: seed of the random generator (sampling and stage order).
         corner_states: on models with at most this many states, the upper bound is also
             backed up at every corner (deterministic belief) after each round of stages.
         startup_share: the blind lower bound and the fast informed bound stop improving
             once these fractions of ``time_limit`` have passed (each is a valid bound
-            whenever it stops).
+            whenever it stops; the fast informed bound usually converges well before:
+            RockSample(7,8)'s takes 0.3 s, and one stopped at 0.15 s left its upper
+            bound at 113 instead of 28.5).
         stage_every: seconds of trials between two rounds of stages (each round
             re-reads every belief met, so rounds after every trial cost more than
             they give).
@@ -252,7 +256,7 @@ class SARSOPSolver:
         n_sample: int = 2000,
         seed: int = 0,
         corner_states: int = 100,
-        startup_share: tuple[float, float] = (0.05, 0.15),
+        startup_share: tuple[float, float] = (0.2, 0.5),
         stage_every: float = 0.2,
     ) -> None:
         self.startup_share = (float(startup_share[0]), float(startup_share[1]))
@@ -317,7 +321,8 @@ class SARSOPSolver:
         prep = prepare(pomdp)
         A, Z, g = prep.A, prep.Z, prep.discount
         # Start-up bounds get a share of the time: both are valid whenever they stop.
-        lb_set = _Lower(AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit), prep.Z)
+        blind = AlphaSet.blind(pomdp, deadline=t0 + self.startup_share[0] * time_limit, tol=0.01 * precision)
+        lb_set = _Lower(blind, prep.Z)
         lower = lb_set.work
         upper = Sawtooth(fib_q(prep, deadline=t0 + self.startup_share[1] * time_limit).max(axis=0), prune=True)
         b0 = prep.initial
@@ -326,7 +331,7 @@ class SARSOPSolver:
         rng = np.random.default_rng(self.seed)
         points = _BeliefSet(prep.S)
         if self.stage_share > 0:
-            points.add(sample_beliefs(prep, self.n_sample, rng, deadline=t0 + min(0.05 * time_limit, 0.5)))
+            points.add(sample_beliefs(prep, self.n_sample, rng, deadline=t0 + min(0.05 * time_limit, 0.1)))
         else:
             points.add(b0[None, :])
         vals = lower.values(points.csr())
