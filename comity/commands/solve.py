@@ -112,7 +112,18 @@ def run(args: argparse.Namespace) -> int:
 
     # --time-limit counts from the process start: start-up and parsing come out of it.
     start, start_cpu = _process_seconds(), time.process_time()
-    budget = max(0.01 * args.time_limit, args.time_limit * (1.0 - _RESERVE) - _EXIT_SECONDS - start)
+    left = args.time_limit * (1.0 - _RESERVE) - _EXIT_SECONDS - start
+    over = left < 0.01 * args.time_limit
+    budget = 0.01 * args.time_limit if over else left
+    if over:
+        # Said even with --quiet: the result is not what the limit asked for.
+        print(
+            f"comity solve: warning: the start (interpreter, imports and parsing {args.model}) took "
+            f"{start:.2f} s of --time-limit {args.time_limit:g}; solving for {budget:.3g} s only "
+            "(the bounds are little more than the start-up bounds)",
+            file=sys.stderr,
+            flush=True,
+        )
     try:
         result = solver.solve(model, time_limit=budget, precision=args.precision, progress=progress)
     except PlannerError as e:
@@ -141,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
         "start_seconds": round(start, 3),
         "start_cpu_seconds": round(start_cpu, 3),
         "first_backup_seconds": None if result.setup_seconds is None else round(start + result.setup_seconds, 3),
+        "start_over_limit": over,
     }
     if args.json:
         print(json.dumps(out))
@@ -155,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
     if lo is not None and hi is not None:
         bounds += f", gap {hi - lo:.4g}"
     print(f"value at the initial belief: {bounds}" + (" (converged)" if result.converged else ""))
+    if over:
+        print(f"the start took {start:.2f} s of the {args.time_limit:g} s limit: solved for {budget:.3g} s only")
     if args.policy_out:
         print(f"policy written to {args.policy_out}")
     return 0

@@ -130,3 +130,26 @@ def test_process_start_counts_only_for_a_process_started_as_comity_solve(monkeyp
     monkeypatch.setattr("sys.argv", ["comity", "solve", "m.pomdp"])
     age = solve._process_seconds()
     assert 0.0 < age < 24 * 3600
+
+
+def test_a_start_that_used_up_the_limit_is_said(tiger_file, capsys, monkeypatch):
+    from comity.commands import solve
+
+    # as if the interpreter, the imports and the parse had taken 5 s of a 1 s limit
+    monkeypatch.setattr(solve, "_process_seconds", lambda: 5.0)
+    assert main(["solve", str(tiger_file), "--time-limit", "1", "--json", "--quiet"]) == 0
+    out = capsys.readouterr()
+    data = json.loads(out.out)
+    assert data["start_over_limit"] is True
+    assert "took 5.00 s of --time-limit 1" in out.err
+    assert data["value_lower"] <= 19.372 <= data["value_upper"]
+
+
+def test_a_start_within_the_limit_is_not_flagged(tiger_file, capsys, monkeypatch):
+    from comity.commands import solve
+
+    monkeypatch.setattr(solve, "_process_seconds", lambda: 0.2)
+    assert main(["solve", str(tiger_file), "--time-limit", "2", "--json", "--quiet"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["start_over_limit"] is False
+    assert "warning" not in out.err
