@@ -1,10 +1,11 @@
 """Scale check: compile a shipped scenario in memory, solve it with sarsop, report peak memory.
 
 Run ``.venv/bin/python bench/solvers_scale.py [--scenario queue] [--set people=4]
-[--time-limit 60]``. Prints the compiled model's size, the compile time, the solver's
-bounds at the initial belief and the process's peak resident memory (``ru_maxrss``),
-so that "a 50,000-state compiled scenario solved within 2 GB" is one command. Times
-are wall-clock seconds.
+[--time-limit 60]`` (``--set people=4 "close_time=48 s"``: 50,030 states). Prints the
+compiled model's size, the compile time, the solver's bounds at the initial belief, its
+wall-clock and CPU seconds and the process's peak resident memory (``ru_maxrss``), so
+that "a 50,000-state compiled scenario solved within 2 GB" is one command. The time
+limit is wall-clock seconds.
 """
 
 from __future__ import annotations
@@ -45,10 +46,13 @@ def main(argv: list[str] | None = None) -> int:
         f"{pomdp.n_observations} observations; compiled in {t1 - t0:.1f} s, peak RSS {_rss_mb():.0f} MB",
         flush=True,
     )
+    cpu0 = time.process_time()
     r = get_solver("sarsop").solve(pomdp, time_limit=args.time_limit, progress=lambda m: print(m, flush=True))
     print(
         f"sarsop {args.time_limit:g} s: lower {r.value_lower:.6g}, upper {r.value_upper:.6g}, "
-        f"{r.iterations} trials, {len(r.policy)} vectors; peak RSS {_rss_mb():.0f} MB (limit 2048)"
+        f"{r.iterations} trials, {len(r.policy)} vectors, {r.seconds:.1f} s wall, "
+        f"{time.process_time() - cpu0:.1f} s CPU; peak RSS {_rss_mb():.0f} MB (limit 2048); "
+        f"load {os.getloadavg()[0]:.2f}"
     )
     return 0
 
