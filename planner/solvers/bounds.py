@@ -127,6 +127,8 @@ class Sawtooth:
         # None when the model is too large for them (the state-to-points index is used).
         self._dense_ok = self.S <= _DENSE_MAX_STATES
         self._ind: np.ndarray | None = np.zeros((64, self.S)) if self._dense_ok else None
+        # ... and the points themselves, dense (0 off their support), for the ratios.
+        self._bd: np.ndarray | None = np.zeros((64, self.S)) if self._dense_ok else None
 
     # ---------------------------------------------------------------- points
     @property
@@ -173,13 +175,17 @@ class Sawtooth:
         self._lens[self._n] = k
         self._delta[self._n] = min(0.0, value - float(self.Vc[supp] @ belief[supp]))
         self._recent[self._n - self._indexed, supp] = 1.0
-        ind = self._ind
-        if ind is not None:
+        ind, bd = self._ind, self._bd
+        if ind is not None and bd is not None:
             if self._n >= ind.shape[0]:
                 W = np.zeros((2 * ind.shape[0], self.S))
                 W[: self._n] = ind[: self._n]
                 self._ind = ind = W
+                W = np.zeros((2 * bd.shape[0], self.S))
+                W[: self._n] = bd[: self._n]
+                self._bd = bd = W
             ind[self._n, supp] = 1.0
+            bd[self._n, supp] = belief[supp]
         self._n += 1
         if self._prune and self._n > 1:
             self._drop_dominated(self._n - 1, supp, belief[supp], float(value))
@@ -255,9 +261,11 @@ class Sawtooth:
         self._delta[:k] = self._delta[:n][alive]
         self._alive[:k] = True
         self._alive[k:] = True
-        if self._ind is not None:
+        if self._ind is not None and self._bd is not None:
             self._ind[:k] = self._ind[:n][alive]
             self._ind[k:n] = 0.0
+            self._bd[:k] = self._bd[:n][alive]
+            self._bd[k:n] = 0.0
         self._n = k
         self._dead = 0
         self._indptr_arr = np.asarray(self._indptr, dtype=np.int64)
@@ -318,10 +326,21 @@ class Sawtooth:
         Qd[rowid, cols] = vals
         rows_l: list[np.ndarray] = []
         pts_l: list[np.ndarray] = []
-        if self._ind is not None:
+        if self._ind is not None and self._bd is not None:
             # points with no support state where the query is zero
-            outside = self._ind[:n] @ (Qd <= 0.0).T  # (n, m)
+            zero = Qd <= 0.0
+            outside = self._ind[:n] @ zero.T  # (n, m)
             cc, rr = np.nonzero(outside == 0.0)
+            if rr.size * self.S <= _CHUNK:
+                # dense ratios: 1 / phi = max_s b_i(s) / q(s), over the point's support,
+                # which lies inside the query's (b_i is 0 elsewhere, and so is 1 / q
+                # where q is 0): a few whole-array operations instead of a gather of
+                # every pair's support (Hallway's evaluate 0.58x, Hallway2's 0.37x, same values).
+                qinv = np.divide(1.0, Qd, out=np.zeros_like(Qd), where=~zero)
+                phi = 1.0 / (self._bd[cc] * qinv[rr]).max(axis=1)
+                best = np.zeros(m)
+                np.minimum.at(best, rr, phi * self._delta[cc])
+                return base + best
             rows_l.append(rr)
             pts_l.append(cc)
         else:
