@@ -74,6 +74,8 @@ MODELS = [
     ("RS(7,8)", "rocksample:7:8"),
     ("queue-3", "scenario:queue:people=3"),
 ]
+#: (model file name, solver) -> the seconds at which it stopped on precision.
+CONVERGED: dict[tuple[str, str], float] = {}
 #: Time-to-target goals (issue 15): the first time each solver's lower bound reaches them.
 TARGETS = {"Tag": (-6.5, -6.3), "Hallway2": (0.30, 0.35), "RS(5,5)": (20.0,)}
 QUICK_MODELS = ("Tiger", "tiger-2", "elev-40", "Hallway", "Hallway2", "Tag", "RS(4,4)", "RS(5,5)", "RS(7,8)", "queue-3")
@@ -128,7 +130,12 @@ def run_ours(path: Path, name: str, budgets: tuple[float, ...]):
     # The history's clock starts after loading; add the startup the solver does not see.
     hist = [(h[0], h[1], h[2]) for h in r.history] or [(wall, r.value_lower, r.value_upper)]
     hist[-1] = (min(hist[-1][0], wall), r.value_lower, r.value_upper)
-    return [_fmt(*_at(hist, b)) for b in budgets], hist, r, m
+    cells = [_fmt(*_at(hist, b)) for b in budgets]
+    if r.converged:
+        t = hist[-1][0]
+        cells = [c if b < t else f"{_fmt(*hist[-1][1:])} (conv)" for c, b in zip(cells, budgets, strict=True)]
+        CONVERGED[(path.name, name)] = t
+    return cells, hist, r, m
 
 
 def run_cpp(exe: Path, path: Path, mname: str, budgets: tuple[float, ...]):
@@ -139,6 +146,8 @@ def run_cpp(exe: Path, path: Path, mname: str, budgets: tuple[float, ...]):
     hist, note = run_pomdpsol(exe, path, max(budgets), out)
     if not hist:
         return [note] * len(budgets), [], None, note
+    if note == "converged":
+        CONVERGED[(path.name, "SARSOP C++")] = hist[-1][0]
     policy = None
     try:
         alphas, acts = read_sarsop_policy(out)
@@ -448,6 +457,15 @@ def main(argv: list[str] | None = None) -> int:
         print("process start to sarsop's first backup; OVER: the process took more than 1.1 T")
         print(f"{'model':<10} {'T':>6} {'start':>10} {'start CPU':>10} {'first backup':>13} {'process':>9} {'/ T':>8}")
         print("\n".join(process_rows))
+    if CONVERGED:
+        print("\nconverged (gap below 1e-3 at b0): seconds at which each solver stopped ('-': not within the run)")
+        files = {bench_model(rel).name: n for n, rel in models}
+        names = sorted({k[1] for k in CONVERGED}, key=lambda x: (x == "SARSOP C++", x))
+        print(f"{'model':<10}" + "".join(f"{x:>14}" for x in names))
+        for f, mname in files.items():
+            if any(k[0] == f for k in CONVERGED):
+                row = "".join(f"{CONVERGED[(f, x)]:>14.2f}" if (f, x) in CONVERGED else f"{'-':>14}" for x in names)
+                print(f"{mname:<10}" + row)
     if ratios:
         print("\nComity sarsop's lower bound against the C++ SARSOP's, (ours - theirs) / |theirs|:")
         print(f"{'model':<10} " + "".join(f"{f'{b:g} s':>12}" for b in budgets))
