@@ -97,7 +97,12 @@ def test_each_occurrence_log_is_todays_format_and_verifies_and_analyzes(town_run
     folder = json.loads(capsys.readouterr().out)
     # every occurrence is an episode; the town log itself is not one (no group without a scenario)
     assert sorted(e["log"] for e in folder["episodes"]) == sorted(str(o) for o in logs)
-    assert {g.split("/")[0] for g in folder["groups"]} == {read_log(o).header["scenario"] for o in logs}
+    headers = [read_log(o).header for o in logs]
+    scenarios = {h["scenario"] for h in headers}
+    npcs = {h["conditions"].get("npc", "unknown") for h in headers}  # the NPC seat's kind is the condition
+    if len(scenarios) > 1:  # occurrences of different scenarios are grouped by scenario first
+        assert {g.split("/")[0] for g in folder["groups"]} == scenarios
+    assert {g.split("/")[-1] for g in folder["groups"]} == npcs
     assert comity(["analyze", str(town_run / "town.jsonl"), "--json"]) == 0  # the town log: its occurrences
     alone = json.loads(capsys.readouterr().out)["episodes"]
     assert sorted(alone, key=lambda e: e["log"]) == sorted(folder["episodes"], key=lambda e: e["log"])
@@ -116,8 +121,9 @@ def test_replay_verifies_the_town_log_and_plays_the_whole_town_back(town_run, ca
     frames = [x for x in out if x.startswith("tick ")]
     assert len(frames) == len(read_town_log(path).positions)
     text = "\n".join(out)
-    assert "p1 joined (person)" in text and "bakery #0 (queue) started: p1 as" in text and "bob: see you" in text
-    assert re.search(r"active [a-z_#0-9 ]*bakery#", text)
+    assert "p1 joined (person)" in text and "bob: see you" in text
+    assert re.search(r"bakery #\d+ \(queue\) started: [^|\n]*\bp1 as", text)  # the town's NPCs may be in it, or first
+    assert re.search(r"active [a-z_#0-9, ]*bakery#", text)  # after other zones active then (a comma list)
 
 
 def test_the_playback_screen_draws_every_level_with_everyone(town_run):
