@@ -10,6 +10,7 @@ answered the last frame, so a run is a function of the seed and of what clients 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import subprocess
@@ -240,12 +241,18 @@ def test_a_hostile_holder_changes_no_occurrence_and_no_log(tmp_path):
                     for _ in bad + [0, 0]:
                         codes.append((await recv_until(ws, lambda m: m["type"] == "error"))["code"])
                 if i == 250:  # a flood: refused past the bucket, then the connection is closed
+
+                    async def drain() -> None:  # read what comes, or a full receive queue hides the close frame
+                        with contextlib.suppress(ConnectionClosed):
+                            async for _ in ws:
+                                pass
+
+                    reader = asyncio.create_task(drain())
                     with pytest.raises(ConnectionClosed):
-                        for _ in range(400):
+                        for _ in range(100_000):  # until the server closes it, however slow the machine
                             await ws.send(json.dumps({"type": "act", "action": "zzz"}))
                             await asyncio.sleep(0)
-                        await asyncio.wait_for(ws.wait_closed(), TIMEOUT)
-                        await ws.recv()
+                    await asyncio.wait_for(reader, TIMEOUT)
                     assert ws.close_code == 1008
                     await asyncio.sleep(0.05)
                     assert host.people["courier"].member is None  # dropped (held for a reconnect): the routine walks it
