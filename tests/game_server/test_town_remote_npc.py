@@ -22,7 +22,9 @@ from serverkit import NPC_SECRET, TIMEOUT, run
 from townkit import join, recv_until, running_town, send, url
 from websockets.exceptions import ConnectionClosed
 
+from comity.cli import main as comity
 from game_server import protocol
+from game_server.analysis.metrics import episode_record
 from game_server.controllers import ControllerContext, build_controller
 from game_server.replay import verify_log
 from game_server.session_log import read_log
@@ -122,6 +124,7 @@ def test_a_remote_policy_npc_plays_two_town_occurrences_and_its_moves_are_its_po
     assert occ.header["conditions"]["npc"] == "remote:pogsmdp" and occ.header["conditions"]["npc_client"] == "pogsmdp"
     assert occ.header["seats"]["npc_0"]["controller"] == "client:pogsmdp"
     assert verify_log(log1).ok
+    assert episode_record(occ).condition == "remote:pogsmdp"  # comity analyze's group of this occurrence
     # the seat's moves are what the same controller chooses given the logged situation, tick by tick
     sc = load_scenario("elevator")
     ctl = build_controller(POLICY, ControllerContext("npc_0", sc, observed_start=True))
@@ -379,3 +382,14 @@ def test_the_occurrence_messages_validate_and_round_trip():
     assert hello.occurrences is True
     with pytest.raises(protocol.ProtocolError):
         protocol.parse_server(json.dumps({**protocol.to_dict(end), "goal_reached": "yes"}))
+
+
+def test_comity_npc_town_refuses_bad_options_before_connecting(capsys):
+    assert comity(["npc", "ws://127.0.0.1:9", "--town"]) == 2
+    assert "--town needs --name ID" in capsys.readouterr().err
+    assert comity(["npc", "ws://127.0.0.1:9", "--occurrences", "2"]) == 2
+    assert "--occurrences: only with --town" in capsys.readouterr().err
+    assert comity(["npc", "ws://127.0.0.1:9", "--town", "--name", "courier", "--policy", "pogsmdp:bogus=1"]) == 2
+    assert "bogus=1" in capsys.readouterr().err
+    assert comity(["npc", "ws://127.0.0.1:9", "--town", "no_such_town", "--name", "courier"]) == 2
+    assert "no such town file" in capsys.readouterr().err
