@@ -269,6 +269,10 @@ class RemoteTownNPC:
                         break
             except ConnectionClosed:
                 pass
+            except asyncio.CancelledError:  # Ctrl-C: let go of the NPC at once (no grace period to wait out)
+                with contextlib.suppress(ConnectionClosed):
+                    await ws.send(protocol.encode(protocol.Bye()))
+                raise
 
     def _before_welcome(self, msg: protocol.ServerMessage) -> bool:
         """A message before the welcome: ``True`` once it is the (checked) ``town_welcome``."""

@@ -393,3 +393,26 @@ def test_comity_npc_town_refuses_bad_options_before_connecting(capsys):
     assert "bogus=1" in capsys.readouterr().err
     assert comity(["npc", "ws://127.0.0.1:9", "--town", "no_such_town", "--name", "courier"]) == 2
     assert "no such town file" in capsys.readouterr().err
+
+
+def test_a_remote_npc_stopped_lets_go_of_the_town_npc_at_once(tmp_path):
+    # Ctrl-C (the task cancelled) says bye: the courier is released now, not after the grace period,
+    # so a restarted comity npc holds it again at once
+    async def main():
+        async with running_town(tmp_path, ticking=False, kinds={"courier": "remote"}, grace=60.0) as server:
+            npc = RemoteTownNPC(url(server), "courier", "reactive", town=load_town("harbour"), secret=NPC_SECRET)
+            npc.prepare()
+            task = await _hold(server, npc)
+            task.cancel()
+            with pytest.raises(asyncio.CancelledError):
+                await task
+            loop = asyncio.get_running_loop()
+            deadline = loop.time() + TIMEOUT
+            while "courier" in server.host.people:
+                assert loop.time() < deadline, "the courier is still held"
+                await asyncio.sleep(0.01)
+            again = RemoteTownNPC(url(server), "courier", "reactive", town=npc.town, secret=NPC_SECRET)
+            again.prepare()
+            (await _hold(server, again)).cancel()
+
+    run(main())
