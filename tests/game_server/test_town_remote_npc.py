@@ -23,7 +23,9 @@ from serverkit import NPC_SECRET, TIMEOUT, run
 from townkit import join, recv_until, running_town, send, url
 from websockets.exceptions import ConnectionClosed
 
+from comity.cli import main as comity
 from game_server import protocol
+from game_server.analysis.metrics import episode_record
 from game_server.controllers import ControllerContext, build_controller
 from game_server.replay import verify_log
 from game_server.session_log import read_log
@@ -123,6 +125,7 @@ def test_a_remote_policy_npc_plays_two_town_occurrences_and_its_moves_are_its_po
     assert occ.header["conditions"]["npc"] == "remote:pogsmdp" and occ.header["conditions"]["npc_client"] == "pogsmdp"
     assert occ.header["seats"]["npc_0"]["controller"] == "client:pogsmdp"
     assert verify_log(log1).ok
+    assert episode_record(occ).condition == "remote:pogsmdp"  # comity analyze's group of this occurrence
     # the seat's moves are what the same controller chooses given the logged situation, tick by tick
     sc = load_scenario("elevator")
     ctl = build_controller(POLICY, ControllerContext("npc_0", sc, observed_start=True))
@@ -386,3 +389,37 @@ def test_the_occurrence_messages_validate_and_round_trip():
     assert hello.occurrences is True
     with pytest.raises(protocol.ProtocolError):
         protocol.parse_server(json.dumps({**protocol.to_dict(end), "goal_reached": "yes"}))
+
+
+def test_comity_npc_town_refuses_bad_options_before_connecting(capsys):
+    assert comity(["npc", "ws://127.0.0.1:9", "--town"]) == 2
+    assert "--town needs --name ID" in capsys.readouterr().err
+    assert comity(["npc", "ws://127.0.0.1:9", "--occurrences", "2"]) == 2
+    assert "--occurrences: only with --town" in capsys.readouterr().err
+    assert comity(["npc", "ws://127.0.0.1:9", "--town", "--name", "courier", "--policy", "pogsmdp:bogus=1"]) == 2
+    assert "bogus=1" in capsys.readouterr().err
+    assert comity(["npc", "ws://127.0.0.1:9", "--town", "no_such_town", "--name", "courier"]) == 2
+    assert "no such town file" in capsys.readouterr().err
+
+
+def test_a_remote_npc_stopped_lets_go_of_the_town_npc_at_once(tmp_path):
+    # Ctrl-C (the task cancelled) says bye: the courier is released now, not after the grace period,
+    # so a restarted comity npc holds it again at once
+    async def main():
+        async with running_town(tmp_path, ticking=False, kinds={"courier": "remote"}, grace=60.0) as server:
+            npc = RemoteTownNPC(url(server), "courier", "reactive", town=load_town("harbour"), secret=NPC_SECRET)
+            npc.prepare()
+            task = await _hold(server, npc)
+            task.cancel()
+            with pytest.raises(asyncio.CancelledError):
+                await task
+            loop = asyncio.get_running_loop()
+            deadline = loop.time() + TIMEOUT
+            while "courier" in server.host.people:
+                assert loop.time() < deadline, "the courier is still held"
+                await asyncio.sleep(0.01)
+            again = RemoteTownNPC(url(server), "courier", "reactive", town=npc.town, secret=NPC_SECRET)
+            again.prepare()
+            (await _hold(server, again)).cancel()
+
+    run(main())
