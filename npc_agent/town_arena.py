@@ -20,7 +20,12 @@ Measures, per kind:
   an NPC lost being blocked by people on the streets, the NPCs' bumps an hour (on
   the streets and in their seats), the people's errands an hour and the seconds an
   hour people lost being blocked, with 95% intervals over the runs and paired
-  Wilcoxon tests between kinds on the same run seeds.
+  Wilcoxon tests between kinds on the same run seeds;
+* where the time goes (:data:`TIME_PARTS`), per NPC and hour and per person and hour:
+  in occurrences (by zone), blocked on the streets and waiting for a way to open (a
+  busy zone, a closed door), each by the place its step went to (a zone, or ``walk``),
+  standing out a step's wait, and walking; with how the NPCs' occurrences ended (by
+  zone and reason).
 
 Policies are compiled and solved (cached) before any run, so a run's time is the town's.
 """
@@ -28,6 +33,7 @@ Policies are compiled and solved (cached) before any run, so a run's time is the
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import combinations
@@ -45,7 +51,17 @@ from npc_agent.progress import ProgressLine
 from scenarios.town import TownSpec, load_town
 from scenarios.town_agents import StepSpec
 
-__all__ = ["TOWN_METRICS", "TownArenaConfig", "format_town_table", "play_town_run", "run_town_arena", "summarize_town"]
+Cell = tuple[int, int]
+
+__all__ = [
+    "TIME_PARTS",
+    "TOWN_METRICS",
+    "TownArenaConfig",
+    "format_town_table",
+    "play_town_run",
+    "run_town_arena",
+    "summarize_town",
+]
 
 _NONE = {"mean": math.nan, "lo": math.nan, "hi": math.nan, "n": 0}
 
@@ -58,6 +74,28 @@ TOWN_METRICS = (
     "people_blocked_s_per_hour",
     "occurrences_per_hour",
 )
+
+
+#: What an agent does in a town tick, for the time breakdown (:func:`play_town_run`'s ``time``).
+TIME_PARTS = ("occurrence", "blocked", "waiting", "step_wait", "walking", "still")
+
+
+def _time_part(world: TownWorld, pid: str, before: tuple[int, int, Cell], tick: int) -> tuple[str, str]:
+    """What ``pid`` did this tick (a :data:`TIME_PARTS` name) and where (its zone, its step's zone or ``walk``)."""
+    ag = world.agents[pid]
+    p = world.people[pid]
+    if p.zone is not None:
+        return "occurrence", p.zone
+    step = ag.routine.current
+    place = "-" if step is None else step.zone or "walk"
+    w = ag.walker
+    if w.blocked_ticks > before[0]:
+        return "blocked", place
+    if w.waiting_ticks > before[1]:
+        return "waiting", place
+    if tick <= ag.routine.wait_until:
+        return "step_wait", place
+    return ("still" if p.cell == before[2] else "walking"), place
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,7 +228,12 @@ def play_town_run(config: TownArenaConfig, town: TownSpec, kind: str, index: int
     waiting = list(zip(people, _people_routines(town, config.people, seed), strict=True))
     ticks = max(1, round(config.minutes * 60 * town.tick_hz))
     bumps = dict.fromkeys(npcs, 0)
+    spent: dict[str, Counter[tuple[str, str]]] = {"npc": Counter(), "people": Counter()}
     for _ in range(ticks):
+        before = {
+            pid: (ag.walker.blocked_ticks, ag.walker.waiting_ticks, world.people[pid].cell)
+            for pid, ag in world.agents.items()
+        }
         while waiting:  # people arrive as the spawn points have room
             pid, (_qid, steps) = waiting[0]
             free = [sp for sp in spawns if world.free_spawn_cell(sp) is not None]
@@ -203,6 +246,8 @@ def play_town_run(config: TownArenaConfig, town: TownSpec, kind: str, index: int
         for e in world.step({}):
             if isinstance(e, OnLevel) and e.event["type"] == "bumped" and e.event["agent"] in bumps:
                 bumps[e.event["agent"]] += 1
+        for pid, b in before.items():
+            spent["npc" if pid in bumps else "people"][_time_part(world, pid, b, world.tick)] += 1
     hours = world.tick / town.tick_hz / 3600
     occ: list[dict[str, Any]] = []
     for rec in world.records:
@@ -216,6 +261,12 @@ def play_town_run(config: TownArenaConfig, town: TownSpec, kind: str, index: int
 
     ag = world.agents
     hz = town.tick_hz
+    heads = {"npc": len(npcs), "people": sum(1 for p in people if p in ag)}
+    time = {
+        who: {f"{part}:{place}": n / hz / hours / max(1, heads[who]) for (part, place), n in sorted(c.items())}
+        for who, c in spent.items()
+    }
+    endings = Counter(f"{o['zone']}:{o['reason']}" for o in occ)
     return {
         "kind": kind,
         "index": index,
@@ -228,6 +279,8 @@ def play_town_run(config: TownArenaConfig, town: TownSpec, kind: str, index: int
         "people_errands_per_hour": per_hour([ag[p].routine.completed for p in people if p in ag]),
         "people_blocked_s_per_hour": per_hour([ag[p].walker.blocked_ticks / hz for p in people if p in ag]),
         "occurrences_per_hour": len(world.records) / hours,
+        "time": time,
+        "npc_endings": dict(sorted(endings.items())),
         "hash": world.trajectory_hash(),
     }
 
@@ -277,6 +330,18 @@ def summarize_town(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
         entry["town"] = {m: mean_ci([r[m] for r in mine]) for m in TOWN_METRICS}
         entry["runs"] = len(mine)
         entry["occurrences_n"] = sum(len(r["occurrences"]) for r in mine)
+        entry["time"] = {
+            who: {
+                k: float(np.mean([r["time"][who].get(k, 0.0) for r in mine]))
+                for k in sorted({k for r in mine for k in r["time"][who]})
+            }
+            for who in ("npc", "people")
+            if all("time" in r for r in mine)
+        }
+        endings: Counter[str] = Counter()
+        for r in mine:
+            endings.update(r.get("npc_endings", {}))
+        entry["npc_endings"] = dict(sorted(endings.items()))
     tests = []
     for a, b in combinations(kinds, 2):
         ra = {r["index"]: r for r in runs if r["kind"] == a}
@@ -330,6 +395,21 @@ def format_town_table(summary: dict[str, Any]) -> str:
         ["kind", "runs", *(c[0] for c in town_cols)],
         [[k, str(e["runs"]), *(_cell(e["town"][m], d) for _, m, d in town_cols)] for k, e in kinds.items()],
     )
+    lines += ["", "where the time goes, s per NPC / per person and hour (mean over runs; by part, then place)"]
+    for k, e in kinds.items():
+        for who, parts in e.get("time", {}).items():
+            total: Counter[str] = Counter()
+            for key, v in parts.items():
+                total[key.split(":", 1)[0]] += v
+            line = "  ".join(f"{part} {total[part]:.0f}" for part in TIME_PARTS if total[part] >= 0.5)
+            lines.append(f"  {k} {who}: {line}")
+            top = sorted(
+                ((v, key) for key, v in parts.items() if not key.startswith(("walking", "still"))), reverse=True
+            )
+            lines.append("    " + ", ".join(f"{key} {v:.0f}" for v, key in top[:8] if v >= 0.5))
+        ends = e.get("npc_endings", {})
+        if ends:
+            lines.append(f"  {k} NPC occurrences ended: " + ", ".join(f"{key} {n}" for key, n in ends.items()))
     lines += ["", "paired tests over the same run seeds (a - b, Wilcoxon p)"]
     for t in summary["tests"]:
         parts = [f"{label} {t[m]['diff']:+.1f} (p={t[m]['p']:.3g})" for label, m, _d in town_cols]

@@ -5,7 +5,14 @@ from __future__ import annotations
 import json
 
 from comity.cli import main
-from npc_agent.town_arena import TOWN_METRICS, TownArenaConfig, format_town_table, run_town_arena, summarize_town
+from npc_agent.town_arena import (
+    TIME_PARTS,
+    TOWN_METRICS,
+    TownArenaConfig,
+    format_town_table,
+    run_town_arena,
+    summarize_town,
+)
 
 CFG = TownArenaConfig(kinds=("reactive", "scripted:rude"), minutes=2.0, people=6, runs=2, seed=3)
 
@@ -33,6 +40,12 @@ def test_town_runs_are_paired_and_deterministic_and_measure_occurrences_and_the_
     assert (t["a"], t["b"], t["n"]) == ("reactive", "scripted:rude", 2) and "npc_errands_per_hour" in t
     table = format_town_table(s)
     assert "errands/h" in table and "reactive vs scripted:rude" in table
+    for r in runs:  # where the time goes: every NPC tick in one part, so an NPC's parts add up to its hour
+        assert abs(sum(r["time"]["npc"].values()) - 3600) < 1e-6
+        assert all(k.split(":", 1)[0] in TIME_PARTS for k in r["time"]["npc"]) and r["time"]["people"]
+        assert sum(r["npc_endings"].values()) == len(r["occurrences"])
+    occ = sum(r["time"]["npc"].get(k, 0) for r in runs[:2] for k in r["time"]["npc"] if k.startswith("occurrence:"))
+    assert occ > 0 and "where the time goes" in table and "NPC occurrences ended" in table
 
 
 def test_comity_arena_town_prints_a_table_and_json_and_refuses_bad_kinds(capsys) -> None:
