@@ -12,8 +12,14 @@ objects. People are never pushed:
   *blocked*), and after :attr:`Walker.patience` blocked ticks in a row it plans a
   detour around the people in its way (their cells as obstacles, for
   :attr:`Walker.detour_ticks` ticks); when there is no detour (two facing each other
-  in a doorway) it gives way: a step into a free cell that does not lead on, where
-  it stands for :attr:`Walker.patience` ticks so the other can pass; when it cannot
+  in a doorway) the one without the right of way gives way: a step into a free cell
+  that does not lead on, where it stands for :attr:`Walker.patience` ticks so the
+  other can pass (and again, a cell further back, while it is still in the way);
+  the one with the right of way waits for it (for 4 x patience blocked ticks in a
+  row: then it gives way too, the other may have had nowhere to go). Who has it is the caller's rule
+  (``right_of_way``; the town's: whoever leaves a zone, then a client, then the
+  smaller id): when both gave way they came back together and met again for good
+  (a one-lane lift exit or bridge). Without a rule everyone gives way; when it cannot
   even do that it keeps waiting;
 * when no path is open at all (the zone it goes to is busy, a door is closed) it
   waits too, counted apart (*waiting*, not blocked).
@@ -23,7 +29,7 @@ Everything is deterministic: ties between equally short moves go N, S, E, W.
 
 from __future__ import annotations
 
-from collections.abc import Set
+from collections.abc import Callable, Set
 
 from game_server.world.maps import UNREACHABLE, Action, GameMap
 
@@ -56,11 +62,12 @@ class Walker:
         self.detours = 0
         self.sidesteps = 0
         self._stuck = 0
+        self._waited = 0
         self._avoid: frozenset[int] = frozenset()
         self._avoid_until = -1
         self._hold_until = -1
 
-    def state(self) -> tuple[int, int, int, int, int, tuple[int, ...], int, int]:
+    def state(self) -> tuple[int, int, int, int, int, int, tuple[int, ...], int, int]:
         """What decides its next moves (for the town's trajectory hash)."""
         return (
             self.blocked_ticks,
@@ -68,6 +75,7 @@ class Walker:
             self.detours,
             self.sidesteps,
             self._stuck,
+            self._waited,
             tuple(sorted(self._avoid)),
             self._avoid_until,
             self._hold_until,
@@ -82,6 +90,7 @@ class Walker:
         held: Set[int],
         claimed: Set[int],
         tick: int,
+        right_of_way: Callable[[int], bool] | None = None,
     ) -> Action:
         """The move toward the nearest of ``goals`` this tick (``STAY`` when there or when it must wait).
 
@@ -93,6 +102,9 @@ class Walker:
             held: cells other people stand on.
             claimed: cells other people move into this tick.
             tick: the town tick (for the detour's lifetime).
+            right_of_way: whether the one standing on a cell has the right of way over
+                this agent (it gives way to them when there is no way round); ``None``:
+                everyone has.
 
         Returns:
             The move; its target cell is free of people and claims.
@@ -115,10 +127,11 @@ class Walker:
             return Action.STAY
         a = _best(gm, here, dist, held, claimed)
         if a is not None:
-            self._stuck = 0
+            self._stuck = self._waited = 0
             return a
         self.blocked_ticks += 1
         self._stuck += 1
+        self._waited += 1
         if self._stuck >= self.patience:
             self._stuck = 0
             near = frozenset(c for c in held | claimed if _manhattan(gm, c, here) <= 2)
@@ -129,9 +142,18 @@ class Walker:
                 b = _best(gm, here, detour, held, claimed)
                 if b is not None:
                     return b
+            ahead = [j for j in gm.step_to[here][1:5] if j >= 0 and dist[j] < dist[here] and j in held]
+            if (
+                right_of_way is not None
+                and ahead
+                and not any(right_of_way(j) for j in ahead)
+                and self._waited < 4 * self.patience
+            ):
+                return Action.STAY  # it has the right of way: the other gives way (unless it cannot)
             side = _aside(gm, here, dist, held, claimed)
             if side is not None:  # no way round: give way, off the path (two facing in a doorway)
                 self.sidesteps += 1
+                self._waited = 0
                 self._hold_until = tick + 1 + self.patience
                 return side
         return Action.STAY

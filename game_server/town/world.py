@@ -24,7 +24,7 @@ A town tick, in order:
    cast into a seat (the triggers say which), the seats left are extras.
 
 A person who took part in a zone's occurrence does not start another one there
-until they have left its trigger regions. Same seed, same joins and leaves at the
+until they have left its cells (an agent the town drives walks off them first). Same seed, same joins and leaves at the
 same ticks and same actions give the same :meth:`TownWorld.trajectory_hash` every tick.
 """
 
@@ -104,7 +104,7 @@ class ZoneState:
         occurrence: the running occurrence, or ``None``.
         objects: object id -> state between occurrences (the last end state while cooling down, then idle).
         ready_at: the town tick from which it may start again.
-        spent: who took part in its last occurrences and has not left its trigger regions since.
+        spent: who took part in its last occurrences and has not left its cells since.
     """
 
     spec: ZoneSpec
@@ -167,6 +167,7 @@ class TownWorld:
         self.quests: dict[str, Errand] = {}
         self._quests_given = 0
         self._rings: dict[tuple[str, int], frozenset[int]] = {}
+        self._gather: dict[tuple[str, str], frozenset[Cell]] = {}
         kinds = dict(kinds or {})
         unknown = set(kinds) - set(town.npcs)
         if unknown:
@@ -531,8 +532,27 @@ class TownWorld:
             if dst.occurrence is not None:
                 continue
             cell = dst.spec.to_level(src.to_local(p.cell))
+            there = next((q for q in self.people.values() if q.level == dst.spec.level and q.cell == cell), None)
+            if there is not None and there.riding == src.id and p.level == src.level:
+                # two riders on the same cell of the two cabins, each waiting for the other's
+                # zone (neither starts while a rider is in it): they pass each other
+                events.append(Rode(tick, p.id, src.id, dst.spec.id, dst.spec.level, cell))
+                events.append(Rode(tick, there.id, dst.spec.id, src.id, src.level, p.cell))
+                p.level, p.cell, p.riding, there.level, there.cell, there.riding = (
+                    dst.spec.level,
+                    cell,
+                    None,
+                    src.level,
+                    p.cell,
+                    None,
+                )
+                continue
             if cell in self._held(dst.spec.level):
                 continue
+            assert dst.spec.scenario.world is not None
+            there = sum(1 for q in self.people.values() if q.level == dst.spec.level and q.cell in dst.spec.area)
+            if there + 1 > len(dst.spec.scenario.world.seats):
+                continue  # no seat for it there now (it would stand in a closed cabin and the zone never start)
             events.append(Rode(tick, p.id, src.id, dst.spec.id, dst.spec.level, cell))
             p.level, p.cell, p.riding = dst.spec.level, cell, None
 
@@ -639,40 +659,114 @@ class TownWorld:
     def _goal_cells(self, p: Person, step: StepSpec) -> frozenset[int]:
         """Where an agent on the streets walks for ``step`` (empty: nowhere to go now)."""
         gm = self.maps[p.level]
+        for zs in self.zones.values():
+            if p.id in zs.spent and p.level == zs.spec.level and p.cell in zs.spec.area:
+                # it took part here just now: off the zone's cells first, whatever comes next (one
+                # that waited on a counter's cell for its next way to open was cast into the
+                # zone's next occurrence and stood between the next in line and the counter)
+                return self._ring(zs.spec)
         level = step.level
         if level != p.level:  # by a lift: the lobby of a zone on this level linked to the step's level
             via = [z for z in self.town.zones.values() if z.level == p.level and z.link_to is not None]
             via = [z for z in via if self.town.zones[z.link_to].level == level]  # type: ignore[index]
+            spent = [z for z in via if p.id in self.zones[z.id].spent]
+            if spent:  # it took part in that lift's occurrence just now: off its cells first
+                return self._ring(spent[0])
+            crowded = [z for z in via if self._crowded(self.zones[z.id], p)]
+            if crowded:
+                return self._ring(crowded[0], 2)
             return frozenset(gm.index(*c) for z in via for c in self._trigger_cells(z, p.role))
         if step.cell is not None:
             return frozenset({gm.index(*step.cell)})
         assert step.zone is not None
         zs = self.zones[step.zone]
         z = zs.spec
-        if p.id in zs.spent:  # it took part here just now: out of the trigger regions first
+        if p.id in zs.spent:  # it took part here just now: off its cells first
             return self._ring(z)
         triggers = self._trigger_cells(z, p.role)
-        if zs.occurrence is None and p.cell not in triggers:
+        cooling = zs.occurrence is None and self.tick < zs.ready_at
+        gather = self._gathering(z, p.role) if cooling else triggers
+        if zs.occurrence is None and p.cell not in gather:
             # an occurrence casts everyone on the zone's cells or nobody: when the seats are
-            # taken by those ahead of it (on a trigger cell, a client, an agent of a smaller
-            # id), it waits outside rather than crowd the zone so that it never starts
-            assert z.scenario.world is not None
-            every = frozenset(c for t in z.triggers for c in t.cells)
+            # taken by those ahead of it, it waits outside rather than crowd the zone so that
+            # it never starts. Ahead of one outside: everyone on the zone's cells (those
+            # leaving it too: until they are out it cannot start); of one walking in: those
+            # on a trigger or gathering cell, a client, an agent of a smaller id
+            every = frozenset(c for t in z.triggers for c in t.cells) | gather
+            outside = p.cell not in z.area
+            mine = _seats_for(z, p.role)
             ahead = sum(
                 1
                 for q in self.people.values()
                 if q is not p
                 and q.level == z.level
                 and q.cell in z.area
-                and (q.cell in every or q.id not in self.agents or q.id < p.id)
+                and _seats_for(z, q.role) & mine
+                and (outside or q.cell in every or q.id not in self.agents or q.id < p.id)
             )
-            if ahead + 1 > len(z.scenario.world.seats):
+            if ahead + 1 > len(mine):
                 return self._ring(z, 2)
-        return frozenset(gm.index(*c) for c in triggers)
+        if self._crowded(zs, p):
+            return self._ring(z, 2)
+        if cooling and p.cell in triggers and gather != triggers:
+            # on the door while the zone cools down: step in to a free gathering cell when
+            # someone waits behind, so that the door is free for them and the occurrence casts both
+            held = {q.cell for q in self.people.values() if q is not p and q.level == p.level}
+            deeper = gather - triggers - held
+            ring = {gm.xy(i) for i in self._ring(z)}
+            if deeper and any(q.cell in ring for q in self.people.values() if q is not p and q.level == p.level):
+                return frozenset(gm.index(*c) for c in deeper)
+            return frozenset({gm.index(*p.cell)})
+        return frozenset(gm.index(*c) for c in gather)
+
+    def _crowded(self, zs: ZoneState, p: Person) -> bool:
+        """Whether ``p``, standing on a free zone's cells, should step out to make room.
+
+        With more people on the zone's cells than it seats (for ``p``'s role) it cannot start
+        until some go. Those who just took part (spent) are leaving: everyone else steps out
+        of their way (one standing on its trigger in a one-cell way out kept them in for good);
+        without any, those after the first it seats (clients, then agents by id) step out.
+        """
+        z = zs.spec
+        if zs.occurrence is not None or p.level != z.level or p.cell not in z.area:
+            return False
+        mine = _seats_for(z, p.role)
+        crowd = [q for q in self.people.values() if q.level == z.level and q.cell in z.area]
+        crowd = [q for q in crowd if _seats_for(z, q.role) & mine]
+        if len(crowd) <= len(mine):
+            return False
+        spent = set().union(*(s.spent for s in self.zones.values()))
+        if any(q.id in spent for q in crowd):
+            return True
+        order = sorted(crowd, key=lambda q: (q.id in self.agents, q.id))
+        return p in order[len(mine) :]
 
     @staticmethod
     def _trigger_cells(z: ZoneSpec, role: str) -> frozenset[Cell]:
         return frozenset(c for t in z.triggers if t.who in ("any", role) for c in t.cells)
+
+    def _gathering(self, z: ZoneSpec, role: str) -> frozenset[Cell]:
+        """Where agents of ``role`` wait on a zone's cells while it cools down: its trigger cells
+        and, when they are fewer than the seats (a one-cell door), the zone's cells nearest to
+        them (breadth first within the zone, ties in cell order) up to as many cells as seats, so
+        that as many as it seats (of their role) stand on it when it starts, not only the one in the door."""
+        key = (z.id, role)
+        cells = self._gather.get(key)
+        if cells is None:
+            seats = len(_seats_for(z, role))
+            triggers = self._trigger_cells(z, role)
+            out = set(triggers)
+            frontier = sorted(triggers)
+            while len(out) < seats and frontier:
+                nxt = []
+                for x, y in frontier:
+                    for c in ((x, y - 1), (x, y + 1), (x + 1, y), (x - 1, y)):
+                        if c in z.area and c not in out and len(out) < seats:
+                            out.add(c)
+                            nxt.append(c)
+                frontier = nxt
+            cells = self._gather[key] = frozenset(out)
+        return cells
 
     def _ring(self, z: ZoneSpec, depth: int = 1) -> frozenset[int]:
         """The walkable cells ``depth`` steps outside a zone's area: 1, next to it (where one
@@ -700,11 +794,15 @@ class TownWorld:
             return out
         held: dict[str, set[int]] = {}
         claimed: dict[str, set[int]] = {}
-        walls: dict[str, frozenset[int]] = {}
+        leaving = set().union(*(zs.spent for zs in self.zones.values()))
+        rank: dict[tuple[str, int], tuple[int, str]] = {}  # who has the right of way: smaller first
+        walls: dict[tuple[str, frozenset[str]], frozenset[int]] = {}
         for q in self.people.values():
             gm = self.maps[q.level]
             here = gm.index(*q.cell)
             held.setdefault(q.level, set()).add(here)
+            ag_q = self.agents.get(q.id)
+            rank[(q.level, here)] = (0 if q.id in leaving else 1 if ag_q is None or ag_q.client else 2, q.id)
             a = given.get(q.id)
             if q.zone is None and a is not None and a not in (Action.STAY, Action.INTERACT):
                 j = gm.step_to[here][a]
@@ -720,27 +818,60 @@ class TownWorld:
             if step is None or tick < errand.wait_until:
                 continue
             gm = self.maps[p.level]
-            if p.level not in walls:
-                walls[p.level] = frozenset(self._blocked(p.level))
+            key = (p.level, self._passing(p, step, tick))
+            if key not in walls:
+                walls[key] = frozenset(self._blocked(p.level)) | self._cooling_walls(p.level, key[1], tick)
             here = gm.index(*p.cell)
             mine = held.setdefault(p.level, set())
             mine.discard(here)
             cl = claimed.setdefault(p.level, set())
-            a = ag.walker.move(gm, here, self._goal_cells(p, step), walls[p.level], mine, cl, tick)
+            me = rank[(p.level, here)]
+            lv = p.level
+
+            def before_me(j: int, lv: str = lv, me: tuple[int, str] = me) -> bool:
+                return rank.get((lv, j), me) < me
+
+            a = ag.walker.move(gm, here, self._goal_cells(p, step), walls[key], mine, cl, tick, before_me)
             mine.add(here)
             if a is not Action.STAY:
                 out[pid] = a
                 cl.add(gm.step_to[here][a])
         return out
 
+    def _passing(self, p: Person, step: StepSpec, tick: int) -> frozenset[str]:
+        """The zones cooling down on ``p``'s level that are open to it: the one its step goes
+        to (or its lift's lobby) and those it stands in."""
+        out = set()
+        for zid, zs in self.zones.items():
+            z = zs.spec
+            if z.level != p.level or zs.occurrence is not None or tick >= zs.ready_at:
+                continue
+            lift = step.level != p.level and z.link_to is not None and self.town.zones[z.link_to].level == step.level
+            if p.cell in z.area or step.zone == zid or lift:
+                out.add(zid)
+        return frozenset(out)
+
+    def _cooling_walls(self, level: str, open_: frozenset[str], tick: int) -> frozenset[int]:
+        """The cells of the zones cooling down on ``level`` but those in ``open_``: walls to agents
+        passing by, so that nobody walks onto a zone between its occurrences on the way elsewhere
+        (two meeting on a one-lane bridge that way had no occurrence to sort them out, and
+        stood face to face for good)."""
+        gm = self.maps[level]
+        out: set[int] = set()
+        for zid, zs in self.zones.items():
+            z = zs.spec
+            if z.level == level and zs.occurrence is None and tick < zs.ready_at and zid not in open_:
+                out |= {gm.index(x, y) for x, y in z.area}
+        return frozenset(out)
+
     def _update_spent(self) -> None:
         for zs in self.zones.values():
             if not zs.spent:
                 continue
-            trig = frozenset().union(*(t.cells for t in zs.spec.triggers))
+            area = zs.spec.area
             for pid in list(zs.spent):
                 p = self.people.get(pid)
-                if p is None or p.zone is None and (p.level != zs.spec.level or p.cell not in trig):
+                if p is None or p.zone is None and (p.level != zs.spec.level or p.cell not in area):
                     zs.spent.discard(pid)
 
     # ------------------------------------------------------------------ reading
@@ -840,6 +971,11 @@ class TownWorld:
             tuple(repr(e.to_dict()) for e in self._pending),
         )
         return hashlib.blake2b(repr(parts).encode(), digest_size=16).hexdigest()
+
+
+def _seats_for(z: ZoneSpec, role: str) -> frozenset[str]:
+    """The seats an occurrence of ``z`` can cast someone of ``role`` into (those of the triggers admitting them)."""
+    return frozenset(seat for t in z.triggers if t.who in ("any", role) for seat in t.seats)
 
 
 def _seat_for(z: ZoneSpec, p: Person, free: list[str]) -> str | None:

@@ -116,8 +116,9 @@ def test_replay_verifies_the_town_log_and_plays_the_whole_town_back(town_run, ca
     frames = [x for x in out if x.startswith("tick ")]
     assert len(frames) == len(read_town_log(path).positions)
     text = "\n".join(out)
-    assert "p1 joined (person)" in text and "bakery #0 (queue) started: p1 as" in text and "bob: see you" in text
-    assert re.search(r"active [a-z_#0-9 ]*bakery#", text)
+    assert "p1 joined (person)" in text and "bob: see you" in text
+    assert re.search(r"bakery #\d+ \(queue\) started: [^|\n]*\bp1 as", text)  # the town's NPCs may be in it, or first
+    assert re.search(r"active [a-z_#0-9, ]*bakery#", text)  # after other zones active then (a comma list)
 
 
 def test_the_playback_screen_draws_every_level_with_everyone(town_run):
