@@ -29,7 +29,9 @@ its *convention* in the scenario (``world.seats.X.scripted.convention``):
     leaves for its ``exit`` region. A scripted person knows who is only browsing and
     walks around them; the scripted NPC does not. Browsing (a goal ``always: true``):
     stand about for a delay of the ``browse_for`` event, then wander off to ``exit``.
-    Whoever leaves walks to a cell of ``exit`` that nobody stands on.
+    Whoever leaves walks to a cell of ``exit`` that nobody stands on, along a path around
+    people (the town's path planner, :class:`game_server.town.paths.Walker`: a detour
+    round whoever stands in the way, giving way when there is none).
     Passing by: walk to its goal without stepping into the line.
 ``goal``
     Walk along a shortest path to the goal and stay there.
@@ -71,6 +73,7 @@ from typing import Any
 import numpy as np
 
 from game_server.controllers import ControllerContext
+from game_server.town.paths import Walker
 from game_server.world.maps import UNREACHABLE, Action
 from game_server.world.objects import draw_seconds, ticks_for
 from game_server.world.world import World
@@ -186,6 +189,7 @@ class ScriptedPlayer:
                 s = draw_seconds(self._delay(world, opt, hes), rng) * factor
                 self._hesitate += ticks_for(s, world.tick_hz) if s > 0 else 0
         self._phase_tick = 0
+        self._walker = Walker()
         self._offset = int(rng.integers(self.params.speed)) if self.params.speed > 1 else 0
         self._rude = bool(rng.random() < self.params.rude)
         dawdlers = self._opts.get("dawdle_intentions", ())
@@ -408,9 +412,10 @@ class ScriptedPlayer:
         return world.grounder.queue_step(self._me, self._line_name, self._service, skip=skip)
 
     def _leave(self, world: World, region: str) -> Action:
-        """Walk to a cell of ``region`` that nobody stands on, around those who stand there,
-        and once in it step deeper while a cell farther in is free: those who left first make
-        room for the next instead of blocking the way. Stay when no such cell can be reached."""
+        """Walk to a cell of ``region`` that nobody stands on, along a path around people
+        (:meth:`_walk_to`), and once in it step deeper while a cell farther in is free: those
+        who left first make room for the next instead of blocking the way. Stay when no such
+        cell can be reached."""
         me = world.agents[self._me]
         cells = world.map.regions[region]
         occupied = world._occupied
@@ -426,7 +431,18 @@ class ScriptedPlayer:
         free = cells - taken
         if not free:
             return Action.STAY
-        return world.grounder.descend(self._me, world.map.field_to(free, taken))
+        return self._walk_to(world, free, taken)
+
+    def _walk_to(self, world: World, cells: frozenset[int], avoid: frozenset[int] = frozenset()) -> Action:
+        """One step toward the nearest of ``cells`` by the town's path planner
+        (:class:`game_server.town.paths.Walker`, one per episode): never into someone, and
+        when someone stands in the way for a few ticks a detour around them, or giving way
+        when there is none. Closed doors and ``avoid`` are walls."""
+        me = world.agents[self._me]
+        held = set(world._occupied)
+        held.discard(me.cell)
+        walls = world._blocked_cells | avoid
+        return self._walker.move(world.map, me.cell, cells, walls, held, frozenset(), world.tick)
 
     def _depth(self, world: World, region: str) -> list[int]:
         """Moves from the cells just outside ``region`` (how deep into it a cell is)."""
@@ -443,7 +459,7 @@ class ScriptedPlayer:
         cells = world.map.regions[region]
         if world.agents[self._me].cell in cells:
             return Action.STAY
-        return world.grounder.descend(self._me, world.map.field_to(cells, avoid))
+        return self._walk_to(world, cells, avoid)
 
 
 def _remaining(world: World, agent: object) -> int:

@@ -6,7 +6,7 @@ file's ``npcs:``) is a :class:`~game_server.town.world.Person` of the town with
 * a *routine*: errands through zones and streets (:class:`~game_server.town.errands.Errand`,
   looped), walked by the path planner (:class:`~game_server.town.paths.Walker`) on
   the streets: to a zone step's trigger cells (via a lift's lobby when the zone is on
-  another level; out of a zone's trigger regions first when it just took part there),
+  another level; off a zone's cells first when it just took part there),
   or to a walk step's cell, then the step's wait;
 * a *kind*: the controller name that plays its seat when an occurrence casts it
   (``pogsmdp``, ``pomdp``, ``mdp``, ``reactive``, ``scripted:...``, any kind of the

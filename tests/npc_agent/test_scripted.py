@@ -211,3 +211,23 @@ def test_people_leaving_the_shop_make_room_at_the_exit_instead_of_blocking_it(pe
         while not w.done:
             events = w.step({s: c.act(w, rng) for s, c in ctl.items()})
             assert not [e for e in events if e.type == "blocked" and tuple(e.cell) in exit_cells], (seed, w.tick)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_browser_leaving_the_shop_walks_around_someone_standing_in_its_way(queue, seed):
+    """The way out to the exit used to go around people on the exit's cells only: one standing on
+    the shortest way (here the NPC, one cell west of the exit, waiting) held a browser who wandered
+    off behind it for good, trying the same blocked step every tick. It is now a path around people
+    (the town's path planner): a detour round whoever stands in the way."""
+    w = World(queue, seed)
+    w.place({"player_0": (8, 8), "npc_0": (9, 8), "player_1": (6, 3)}, intentions={"player_0": "browsing"})
+    browser = ScriptedPlayer("player_0", PRESETS["polite"], population=None)
+    exit_cells = set(w.map.regions["exit"])
+    rng = np.random.default_rng(seed)
+    out_at = None
+    while not w.done and out_at is None:
+        w.step({"player_0": browser.act(w, rng), "npc_0": Action.STAY, "player_1": Action.STAY})
+        if w.agent("player_0").cell in exit_cells:
+            out_at = w.tick
+    assert out_at is not None  # out, around the NPC
+    assert w.agent("npc_0").cell == w.map.index(9, 8)  # never pushed
