@@ -589,6 +589,8 @@ class TownWorld:
         for pid, (seat, _c, _n) in cast.items():
             errand = self.agents[pid].routine if pid in self.agents else self.quests.get(pid)
             value = errand.intention_for(z.id) if errand is not None else None
+            if value is None and pid in self.agents and z.link_region is not None:
+                value = self._ride_intention(z, seats[seat], self.agents[pid].routine.current)
             if value is not None and value in seats[seat].goals:
                 intentions[pid] = value
         try:
@@ -616,6 +618,19 @@ class TownWorld:
         for pid in cast:
             if pid in self.agents:
                 self.agents[pid].occurrences += 1
+
+    def _ride_intention(self, z: ZoneSpec, seat: Any, step: StepSpec | None) -> str | None:
+        """The intention of a town agent cast into a lift's seat that its errand does not set:
+        to stay in the cabin (a goal in the link's region) when its step is on the linked zone's
+        level, else to get off here. Drawn from the prior instead, an agent whose step was
+        elsewhere rode up and down for good whenever the draw said ride on."""
+        if step is None or not seat.goals or z.link_to is None:
+            return None
+        ride = self.town.zones[z.link_to].level == step.level and step.level != z.level
+        for value, goal in seat.goals.items():
+            if goal.kind == "region" and (goal.target == z.link_region) == ride:
+                return str(value)
+        return None
 
     def _errand(self, pid: str) -> Errand | None:
         ag = self.agents.get(pid)
@@ -831,7 +846,14 @@ class TownWorld:
             def before_me(j: int, lv: str = lv, me: tuple[int, str] = me) -> bool:
                 return rank.get((lv, j), me) < me
 
+            waited = ag.walker.waiting_ticks
             a = ag.walker.move(gm, here, self._goal_cells(p, step), walls[key], mine, cl, tick, before_me)
+            if ag.walker.waiting_ticks > waited:
+                # no way off a zone it just took part in (shut in a cabin whose door closed): it
+                # may start that zone again, or nobody would while it stands there
+                for zs in self.zones.values():
+                    if pid in zs.spent and p.level == zs.spec.level and p.cell in zs.spec.area:
+                        zs.spent.discard(pid)
             mine.add(here)
             if a is not Action.STAY:
                 out[pid] = a

@@ -3,6 +3,8 @@ holding more people than its seats. Each test sets up the jam in harbour and che
 
 from __future__ import annotations
 
+import pytest
+
 from game_server.town import TownWorld
 from game_server.town.paths import Walker
 from game_server.world.maps import Action, GameMap
@@ -116,7 +118,7 @@ def test_one_waiting_for_the_lift_in_its_only_way_out_makes_room_for_those_leavi
     for _ in range(300):
         town.step({})
     assert town.people["ada"].cell == (10, 16) and town.people["bob"].cell == (14, 16)  # both got out
-    assert town.agents["cal"].routine.completed == 1  # and cal took the lift after
+    assert town.agents["cal"].routine.completed >= 1  # and cal took the lift after
 
 
 def test_two_riders_on_the_same_cell_of_the_two_cabins_pass_each_other() -> None:
@@ -150,3 +152,36 @@ def test_one_who_took_part_walks_off_the_zones_cells_before_waiting_for_its_next
         town.step({})
     assert town.people["gus"].cell not in zs.spec.area and "gus" not in zs.spent
     assert town.agents["gus"].walker.waiting_ticks > 0  # and then it waits for its way, outside
+
+
+def test_two_who_took_part_shut_in_a_cabin_start_the_lift_again_and_get_out() -> None:
+    """Spent (just took part) and standing in the upper cabin with its door closed: no way off the
+    zone's cells, and nobody else could start it (they fill its seats). They may start it now."""
+    town = TownWorld(TOWN, 7, npcs=False)
+    zs = town.zones["lift_upper"]
+    for pid, x in (("pia", 8), ("quin", 9)):
+        town.add_agent(pid, kind="reactive", routine=[_walk(24 + x, 13, 10_000, "upper")], spawn="square")
+        p = town.people[pid]
+        p.level, p.cell = "upper", (x, 3)
+        zs.spent.add(pid)
+    assert zs.objects["lift_door"] == "closed"
+    started = []
+    for _ in range(400):
+        started += [e for e in town.step({}) if e.type == "occurrence_started" and e.zone == "lift_upper"]
+    assert started and set(started[0].cast) == {"pia", "quin"}
+    assert town.people["pia"].cell == (32, 13) and town.people["quin"].cell == (33, 13)  # out, where they went
+
+
+@pytest.mark.parametrize("seed", [9, 10, 11, 12, 16, 17])  # seeds whose draw said ride on
+def test_an_agent_in_a_cabin_gets_off_at_the_floor_its_errand_is_on(seed: int) -> None:
+    """An agent cast as a lift's passenger whose errand sets no intention for it played one drawn from
+    the prior: 'ride on' took it to the other floor and back, for good (its step was upstairs all along).
+    It now gets off where its step is, and rides on only toward the linked floor."""
+    town = TownWorld(TOWN, seed, npcs=False)
+    town.add_agent("rio", kind="reactive", routine=[_walk(32, 13, 10_000, "upper")], spawn="square")
+    p = town.people["rio"]
+    p.level, p.cell = "upper", (8, 3)
+    rides = []
+    for _ in range(200):
+        rides += [e for e in town.step({}) if e.type == "rode"]
+    assert not rides and town.people["rio"].cell == (32, 13)
