@@ -48,7 +48,10 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
   the counter at once; on the grid a served NPC that kept standing at the counter (the
   persisting ``cut`` grounds to ``stay`` there) kept the queuing person right behind it
   from being served until closing, and one that only stepped beside the counter stood
-  in that person's way out. Turned off with ``courtesy=False`` too.
+  in that person's way out. Turned off with ``courtesy=False`` too. Once served, no abstract
+  action is carried out any more (the model's ``served`` is absorbing): a persisting ``cut``
+  walked the NPC back onto the counter every other tick, and a slow shopper behind it never
+  stepped up before closing.
 * A served person's way out: the courtesy reflex also steps aside when the NPC stands
   next to a person the counter has served and nearer than them to their seat's exit
   (``scripted: {exit: REGION}``): beside the counter, with the line on the other side,
@@ -57,7 +60,9 @@ an abstract action (``World.ground_action``). What is left for the NPC side:
 * A detour: if a ``toward`` move was stopped by another agent on the last tick, the
   next step follows a shortest path that goes around the agents standing there (the
   world's own ``step_toward`` ignores them and would push into a browser who stands
-  still, until the world calls it a deadlock).
+  still, until the world calls it a deadlock). Under the social safety layer such a step
+  never reaches the world (the layer refuses it), so a refused step into the cell of
+  someone who stood still detours at once, through the layer too.
 """
 
 from __future__ import annotations
@@ -288,14 +293,18 @@ class MacroStep:
                 self._done = False
                 self._start_sig = self_signature(w, self.me)
                 self.carried_on += 1
-        idle = self._done or self.action is None
+        # served: its goal is reached and the model's ``served`` is absorbing, so no abstract action has
+        # anything left to do (a persisting ``cut`` would walk it back onto the counter it just left)
+        idle = self._done or self.action is None or w.agents[self.me].served
         move = Action.STAY if idle else w.ground_action(self.agent_id, self.action)  # type: ignore[arg-type]
         if move != Action.STAY and was_blocked and self.action is not None:
             g = w.spec.grounding.actions.get(self.action)
             if g is not None and g.kind == "toward":  # someone stands in the way: walk around them
                 move = self._detour(g.region)
         if allow is not None:
-            move = allow(move)
+            wanted, move = move, allow(move)
+            if move == Action.STAY and wanted != Action.STAY and self._into_someone_standing(wanted):
+                move = self._detour_refused(wanted, allow)
         if move == Action.STAY and self.courtesy:
             off = self._off_counter()  # served: the counter's place is the next person's
             if off == Action.STAY:
@@ -306,6 +315,27 @@ class MacroStep:
                 aside = self._step_aside()
                 return aside if allow is None else allow(aside)
         return move
+
+    def _into_someone_standing(self, move: Action) -> bool:
+        """Whether ``move`` steps into the cell of another agent who stood still on the last tick."""
+        w = self.world
+        j = w.map.step_to[w.agents[self.me].cell][move]
+        other = w._occupied.get(j) if j >= 0 else None
+        return other is not None and other != self.me and w.agents[other].still_ticks >= 1
+
+    def _detour_refused(self, wanted: Action, allow: Callable[[Action], Action]) -> Action:
+        """The move of a ``toward`` step that the safety layer refused (it stepped into someone standing
+        there): one step around the agents standing in the way, through ``allow`` too; or stay.
+
+        Without the layer the world counts the blocked step and the next tick detours; with it the
+        step never reaches the world, and an NPC that decided to walk to the counter stood behind a
+        browser who was not going anywhere until they wandered off.
+        """
+        g = self.world.spec.grounding.actions.get(self.action) if self.action is not None else None
+        if g is None or g.kind != "toward":
+            return Action.STAY
+        alt = self._detour(g.region)  # type: ignore[arg-type]
+        return Action.STAY if alt in (Action.STAY, wanted) else allow(alt)
 
     def _in_the_way(self) -> bool:
         """Whether the NPC stands on the next step of a person walking to their goal region.

@@ -156,3 +156,45 @@ def test_the_arena_counts_the_npcs_belief_resyncs_as_its_decision_log_shows_them
         if seen >= 3:
             break
     assert seen > 0  # the world does what the model's timing rules out, now and then
+
+
+def test_a_served_npc_carrying_on_a_cut_does_not_walk_back_onto_the_counter(queue):
+    from game_server.world import World
+    from npc_agent.grounding import MacroStep
+
+    for seed in range(3):
+        world = World(queue.world, seed)
+        world.place(AT_THE_COUNTER, intentions=BOTH_QUEUING)
+        while not world.agent("npc_0").served:
+            world.step({})
+        service = world.map.regions["service"]
+        macro = MacroStep(world, "npc_0")
+        macro.start("cut")  # the persisting cut its decisions carry on (grounding.actions: persist)
+        cells = []
+        for _ in range(12):  # the shoppers stand still (a slow one steps up every few ticks)
+            world.step({"npc_0": macro.tick()})
+            cells.append(world.agent("npc_0").cell)
+        left = next(i for i, c in enumerate(cells) if c not in service)
+        assert all(c not in service for c in cells[left:]), (seed, cells)
+
+
+def test_under_the_shield_a_cut_walks_around_a_browser_standing_in_the_line(queue):
+    from game_server.world import World
+    from npc_agent.grounding import MacroStep
+    from npc_agent.shield import Shield
+
+    for seed in range(3):
+        world = World(queue.world, seed)
+        # the NPC in line behind a browser who stands still; the counter's cell ahead of them is free
+        world.place(
+            {"npc_0": (6, 4), "player_0": (6, 3), "player_1": (3, 7)},
+            intentions={"player_0": "browsing", "player_1": "browsing"},
+        )
+        world.step({})  # everyone has stood still for a tick
+        shield = Shield(world, "npc_0")
+        macro = MacroStep(world, "npc_0")
+        macro.start("cut")
+        for _ in range(8):  # the browsers stand where they are
+            world.step({"npc_0": macro.tick(shield.filter)})
+        assert world.agent("npc_0").cell in world.map.regions["service"], (seed, world.agent("npc_0").cell)
+        assert world.metrics()["agents"]["npc_0"]["ticks_blocking"] == 0, seed
