@@ -193,6 +193,7 @@ grounding:
     "p{i}_still": {stood_still: {agent: "player_{i-1}", ticks: 2}}
     shop_open_seconds: {time_in_state: {object: shop}}
     "p{i}_at_exit": {in_region: {agent: "player_{i-1}", region: exit}}
+    "p{i}_toward_counter": {moved_toward: {agent: "player_{i-1}", region: service}}
   abstraction:                   # the model's variables read from the world as truth (no noise)
     counter:
       - {when: {shop_open: true}, value: open}
@@ -211,6 +212,7 @@ grounding:
     "posture_{i}":               # a queuing person closes gaps; a browser leaves them open
       rules:
         - {when: {"p{i}_served": true}, symbol: away}
+        - {when: {"p{i}_in_line": false, "p{i}_toward_counter": true}, symbol: facing_counter}
         - {when: {"p{i}_in_line": false}, symbol: away}
         - {when: {"p{i}_gap_ahead": true, "p{i}_still": true}, symbol: looking_around}
         - {symbol: facing_counter}

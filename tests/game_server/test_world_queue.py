@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from npc_agent.population import fill_seats, play_episode
@@ -97,3 +98,45 @@ def test_queue_with_more_people_than_the_map_has_places_fails_with_a_located_err
     with pytest.raises(ScenarioError) as e:
         load_scenario_text(src, "queue.yaml", {"people": "9"})
     assert e.value.path == "world.seats.player_8.spawn" and "missing spawn 'person_9'" in e.value.message
+
+
+def test_a_shopper_walking_around_a_browser_to_the_counter_is_not_seen_leaving():
+    """Out of the line and walking toward the counter reads as queuing (``facing_counter``), not ``away``
+    (served or gone): the NPC's model took a queuing shopper who stepped around a browser for served."""
+    from game_server.world import Action, World
+
+    sc = load_scenario("queue")
+    world = World(sc.world, 0)
+    # the browser stands first in line; the queuing shopper has stepped out beside it
+    world.place(
+        {"npc_0": (1, 8), "player_0": (6, 3), "player_1": (7, 4)},
+        intentions={"player_0": "browsing", "player_1": "queuing"},
+    )
+    me = world.agent("npc_0").index
+    world.step({"player_1": Action.NORTH})  # beside the line, one step nearer the counter
+    assert world.grounder.true_symbols(me)["posture_2"] == "facing_counter"
+    world.step({"player_1": Action.EAST})  # beside the line, walking away from the counter
+    assert world.grounder.true_symbols(me)["posture_2"] == "away"
+
+
+def test_in_scripted_episodes_a_waiting_shopper_walking_toward_the_counter_never_reads_away():
+    from game_server.world import World
+
+    spec = load_scenario("queue").world
+    seen = 0
+    for seed in range(12):
+        world = World(spec, seed)
+        controllers = fill_seats(spec)
+        rng = np.random.default_rng(seed)
+        me = world.agent("npc_0").index
+        field = world.map.distance_field("service")
+        while not world.done:
+            world.step({sid: c.act(world, rng) for sid, c in controllers.items()})
+            for k, sid in enumerate(("player_0", "player_1")):
+                a = world.agent(sid)
+                if a.intention != "queuing" or a.served or a.cell == a.prev_cell:
+                    continue
+                if field[a.cell] < field[a.prev_cell]:
+                    seen += 1
+                    assert world.grounder.true_symbols(me)[f"posture_{k + 1}"] != "away", (seed, world.tick, sid)
+    assert seen > 0
