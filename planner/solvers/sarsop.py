@@ -230,7 +230,8 @@ class SARSOPSolver:
             far (random-walk samples plus every trial's path); 0 runs trials only.
         n_sample: random-walk beliefs sampled at the start for those stages (for at
             most 0.1 s or 5% of ``time_limit``: in the first second of a long run they
-            used to take up to 0.5 s).
+            used to take up to 0.5 s; a sample cut short is completed at the first round
+            of stages after 1 s).
         seed: seed of the random generator (sampling and stage order).
         corner_states: on models with at most this many states, the upper bound is also
             backed up at every corner (deterministic belief) after each round of stages.
@@ -330,8 +331,13 @@ class SARSOPSolver:
         history.append((time.perf_counter() - t0, lower.value(b0), upper.value(b0)))
         rng = np.random.default_rng(self.seed)
         points = _BeliefSet(prep.S)
+        topup = False  # the first sample was cut short: the rest comes after the first second
         if self.stage_share > 0:
-            points.add(sample_beliefs(prep, self.n_sample, rng, deadline=t0 + min(0.05 * time_limit, 0.1)))
+            t_s = time.perf_counter()
+            cap = min(0.05 * time_limit, 0.1)
+            first = sample_beliefs(prep, self.n_sample, rng, deadline=t_s + cap)
+            points.add(first)
+            topup = first.shape[0] < self.n_sample and time.perf_counter() - t_s >= cap
         else:
             points.add(b0[None, :])
         vals = lower.values(points.csr())
@@ -397,6 +403,11 @@ class SARSOPSolver:
                 # backups, for as long as the trials since the last stages took (scaled by
                 # stage_share), or until they no longer improve any of these beliefs.
                 budget = (now - since_stages) * self.stage_share / (1.0 - self.stage_share)
+                if topup and now - t0 >= 1.0:
+                    # the rest of the random-walk sample (at 10 s, Tag's lower bound was
+                    # -6.34 and -6.12 with 1,212 and 1,523 beliefs, -6.11 and -6.18 with 2,000)
+                    topup = False
+                    points.add(sample_beliefs(prep, self.n_sample, rng, deadline=now + min(0.05 * time_limit, 0.5)))
                 Bs = points.csr()
                 vals = lower.values(Bs)
                 while True:
