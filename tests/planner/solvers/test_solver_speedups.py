@@ -89,8 +89,15 @@ def _sawtooth_brute(Vc, pts, vals, q):
     return base + best
 
 
-@pytest.mark.parametrize("S", [12, 400])  # the dense candidate search, and the index
-def test_sawtooth_matches_the_formula(S):
+@pytest.mark.parametrize(
+    ("S", "dense_ratios"),
+    [(12, True), (12, False), (400, False)],  # dense candidates with dense or gathered ratios; the index
+)
+def test_sawtooth_matches_the_formula(S, dense_ratios, monkeypatch):
+    import planner.solvers.bounds as bounds
+
+    if not dense_ratios:
+        monkeypatch.setattr(bounds, "_CHUNK", 0)  # no pair set is small enough for dense ratio rows
     rng = np.random.default_rng(S)
     Vc = rng.random(S) * 10
     saw = Sawtooth(Vc, rebuild_every=8)
