@@ -204,13 +204,18 @@ class _Lower:
 class _Node:
     """One belief on a trial's path, with its children cached."""
 
-    __slots__ = ("b", "supp", "C", "p")
+    __slots__ = ("b", "supp", "C", "p", "ub", "exact", "a")
 
     def __init__(self, prep: Prepared, b: np.ndarray) -> None:
         self.b = b
         self.supp = np.flatnonzero(b)
         self.C = prep.children(b)  # (A*Z, S)
         self.p = np.add.reduceat(np.append(self.C.data, 0.0), self.C.indptr[:-1]) * (np.diff(self.C.indptr) > 0)
+        # the children's upper bounds from the trial's way down, which actions' are exact
+        # sawtooth values (the others: corner-only), and the action the trial took
+        self.ub: np.ndarray | None = None
+        self.exact: np.ndarray | None = None
+        self.a = -1
 
 
 class SARSOPSolver:
@@ -240,6 +245,11 @@ class SARSOPSolver:
             whenever it stops; the fast informed bound usually converges well before:
             RockSample(7,8)'s takes 0.3 s, and one stopped at 0.15 s left its upper
             bound at 113 instead of 28.5).
+        reuse_upper: in a trial's backups, keep the children's upper bounds found on the
+            way down (still upper bounds) and query the sawtooth again only for the
+            action taken and for actions whose cached bound can still be the best
+            (sawtooth queries to convergence -35% on RockSample(4,4), -8 to -19% on
+            teleporting-tiger-2 and elevator-noise40, same trials).
         stage_every: seconds of trials between two rounds of stages (each round
             re-reads every belief met, so rounds after every trial cost more than
             they give).
@@ -259,6 +269,7 @@ class SARSOPSolver:
         corner_states: int = 100,
         startup_share: tuple[float, float] = (0.2, 0.5),
         stage_every: float = 0.2,
+        reuse_upper: bool = True,
     ) -> None:
         self.startup_share = (float(startup_share[0]), float(startup_share[1]))
         self.stage_every = stage_every
@@ -270,16 +281,21 @@ class SARSOPSolver:
         self.gap_fraction = (gap_fraction,) if isinstance(gap_fraction, int | float) else tuple(gap_fraction)
         self.max_depth = max_depth
         self.prune_growth = prune_growth
+        self.reuse_upper = reuse_upper
 
     # ------------------------------------------------------------------ bounds at a node
-    def _evaluate(self, prep: Prepared, node: _Node, lower: AlphaSet, upper: Sawtooth) -> tuple[np.ndarray, ...]:
+    def _evaluate(
+        self, prep: Prepared, node: _Node, lower: AlphaSet, upper: Sawtooth, reuse: bool = False
+    ) -> tuple[np.ndarray, ...]:
         """Children's bounds, unnormalised: ``(lb_vals, lb_arg, ub_vals, rb)``.
 
         ``lb_vals``, ``lb_arg`` and ``ub_vals`` have one entry per child ``a*Z + o``;
         ``rb`` is ``R . b`` per action. The sawtooth is evaluated lazily: an action whose
         corner-only bound is below the best exact ``Q_U`` found so far keeps the
         corner-only values (still upper bounds), so ``argmax`` of ``Q_U`` is an action
-        whose children's values are exact.
+        whose children's values are exact. With ``reuse`` the values cached on ``node``
+        by its previous evaluation are kept, except those of the action the trial took
+        from it (``node.a``); the values and which are exact are cached on ``node``.
         """
         A, Z, g = prep.A, prep.Z, prep.discount
         P = node.C @ lower.GT
@@ -287,11 +303,25 @@ class SARSOPSolver:
         lb = P[np.arange(P.shape[0]), arg]
         b, supp = node.b, node.supp
         rb = prep.R[:, supp] @ b[supp]
-        ub = node.C @ upper.Vc
+        corner = node.C @ upper.Vc
+        if reuse and node.ub is not None and node.exact is not None:
+            # Back on the way up: every child value found on the way down is still an upper
+            # bound (of the optimal value, whatever the sawtooth has become since); only the
+            # taken action's children, backed up since, are queried again, and any action
+            # whose cached bound can still beat the best.
+            ub, exact = node.ub, node.exact
+            if node.a >= 0:
+                sl = slice(node.a * Z, (node.a + 1) * Z)
+                ub[sl] = corner[sl]
+                exact[node.a] = False
+        else:
+            ub, exact = corner, np.zeros(A, dtype=bool)
         if upper.n_points:
             cheap = rb + g * ub.reshape(A, Z).sum(axis=1)
-            best = -np.inf
+            best = float(cheap[exact].max()) if exact.any() else -np.inf
             for a in np.argsort(-cheap):
+                if exact[a]:
+                    continue
                 if cheap[a] < best:
                     # strict: an action whose corner-only bound ties the best is evaluated
                     # too, else argmax may pick it and read its children's loose corner
@@ -302,7 +332,9 @@ class SARSOPSolver:
                 ip = node.C.indptr[a * Z : (a + 1) * Z + 1]
                 lo, hi = ip[0], ip[-1]
                 ub[sl] = upper.query_raw(ip - lo, node.C.indices[lo:hi], node.C.data[lo:hi])
+                exact[a] = True
                 best = max(best, rb[a] + g * ub[sl].sum())
+        node.ub, node.exact = ub, exact
         return lb, arg, ub, rb
 
     def solve(
@@ -374,6 +406,7 @@ class SARSOPSolver:
                 if u_here - l_here <= eps * g ** (-depth):
                     break
                 a = int(np.argmax(qu))
+                node.a = a
                 sl = slice(a * Z, (a + 1) * Z)
                 excess = ub[sl] - lb[sl] - eps * g ** (-(depth + 1)) * node.p[sl]
                 o = int(np.argmax(excess))
@@ -472,7 +505,7 @@ class SARSOPSolver:
         A, Z, g = prep.A, prep.Z, prep.discount
         b = node.b
         lower = lb_set.work
-        lb, arg, ub, rb = self._evaluate(prep, node, lower, upper)
+        lb, arg, ub, rb = self._evaluate(prep, node, lower, upper, reuse=self.reuse_upper)
         ql = rb + g * lb.reshape(A, Z).sum(axis=1)
         qu = rb + g * ub.reshape(A, Z).sum(axis=1)
         a = int(np.argmax(ql))

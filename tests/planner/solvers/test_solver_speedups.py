@@ -184,3 +184,27 @@ def test_backups_without_the_dense_observation_table_are_the_same(monkeypatch):
     got, want = backup_points(sparse, B, lower), backup_points(dense, B, lower)
     for x, y in zip(got, want, strict=True):
         np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+
+
+def test_upper_bounds_reused_on_the_way_up_save_queries_and_stay_bounds(rs33, monkeypatch):
+    # trials only (no stages) and a trial cap: both runs do the same kind of work, deterministically
+    calls = {"n": 0}
+    query = Sawtooth.query_raw
+
+    def counted(self, *args):
+        calls["n"] += 1
+        return query(self, *args)
+
+    monkeypatch.setattr(Sawtooth, "query_raw", counted)
+    results, queries = {}, {}
+    for reuse in (False, True):
+        calls["n"] = 0
+        solver = get_solver("sarsop", reuse_upper=reuse, stage_share=0.0, max_iterations=40)
+        results[reuse] = solver.solve(rs33, time_limit=120, precision=1e-6)
+        queries[reuse] = calls["n"]
+    assert queries[True] < 0.9 * queries[False]
+    exact = get_solver("sarsop", stage_share=0.0).solve(rs33, time_limit=120, precision=1e-4)
+    assert exact.converged
+    optimum = exact.value_lower
+    for r in results.values():
+        assert r.value_lower <= optimum + 1e-4 and r.value_upper >= optimum - 1e-4
