@@ -687,9 +687,9 @@ class TownWorld:
             spent = [z for z in via if p.id in self.zones[z.id].spent]
             if spent:  # it took part in that lift's occurrence just now: off its cells first
                 return self._ring(spent[0])
-            crowded = [z for z in via if self._crowded(self.zones[z.id], p)]
+            crowded = [(z, d) for z in via if (d := self._crowded(self.zones[z.id], p))]
             if crowded:
-                return self._ring(crowded[0], 2)
+                return self._ring(*crowded[0])
             return frozenset(gm.index(*c) for z in via for c in self._trigger_cells(z, p.role))
         if step.cell is not None:
             return frozenset({gm.index(*step.cell)})
@@ -721,8 +721,9 @@ class TownWorld:
             )
             if ahead + 1 > len(mine):
                 return self._ring(z, 2)
-        if self._crowded(zs, p):
-            return self._ring(z, 2)
+        crowded = self._crowded(zs, p)
+        if crowded:
+            return self._ring(z, crowded)
         if cooling and p.cell in triggers and gather != triggers:
             # on the door while the zone cools down: step in to a free gathering cell when
             # someone waits behind, so that the door is free for them and the occurrence casts both
@@ -734,27 +735,30 @@ class TownWorld:
             return frozenset({gm.index(*p.cell)})
         return frozenset(gm.index(*c) for c in gather)
 
-    def _crowded(self, zs: ZoneState, p: Person) -> bool:
-        """Whether ``p``, standing on a free zone's cells, should step out to make room.
+    def _crowded(self, zs: ZoneState, p: Person) -> int:
+        """How many cells outside a free zone ``p`` (on its cells or coming to it) should wait to
+        make room (the ring's depth), or 0.
 
-        With more people on the zone's cells than it seats (for ``p``'s role) it cannot start
-        until some go. Those who just took part (spent) are leaving: everyone else steps out
-        of their way (one standing on its trigger in a one-cell way out kept them in for good);
-        without any, those after the first it seats (clients, then agents by id) step out.
+        Those who just took part (spent agents) are leaving: while one of them is on its cells
+        everyone else waits outside, out of their way (one standing on its trigger by a one-cell way out kept
+        them in for good, or stepped out and straight back in). With more people on the zone's
+        cells than it seats (for ``p``'s role) it cannot start until some go: those after the
+        first it seats (clients, then agents by id) step out, two cells.
         """
         z = zs.spec
-        if zs.occurrence is not None or p.level != z.level or p.cell not in z.area:
-            return False
+        if zs.occurrence is not None or p.level != z.level:
+            return 0
+        inside = [q for q in self.people.values() if q.level == z.level and q.cell in z.area]
+        if any(q is not p and q.id in zs.spent and q.id in self.agents for q in inside):
+            return 3  # let those leaving out first, three cells out (two out is a lift's way out)
+        if p.cell not in z.area:
+            return 0
         mine = _seats_for(z, p.role)
-        crowd = [q for q in self.people.values() if q.level == z.level and q.cell in z.area]
-        crowd = [q for q in crowd if _seats_for(z, q.role) & mine]
+        crowd = [q for q in inside if _seats_for(z, q.role) & mine]
         if len(crowd) <= len(mine):
-            return False
-        spent = set().union(*(s.spent for s in self.zones.values()))
-        if any(q.id in spent for q in crowd):
-            return True
+            return 0
         order = sorted(crowd, key=lambda q: (q.id in self.agents, q.id))
-        return p in order[len(mine) :]
+        return 2 if p in order[len(mine) :] else 0
 
     @staticmethod
     def _trigger_cells(z: ZoneSpec, role: str) -> frozenset[Cell]:

@@ -185,3 +185,23 @@ def test_an_agent_in_a_cabin_gets_off_at_the_floor_its_errand_is_on(seed: int) -
     for _ in range(200):
         rides += [e for e in town.step({}) if e.type == "rode"]
     assert not rides and town.people["rio"].cell == (32, 13)
+
+
+def test_one_come_for_the_lift_lets_those_leaving_its_lobby_out_first() -> None:
+    """A lift lobby's one way out: one who came for the lift stood on the cell by it (its goal) while
+    one who had just ridden up waited behind to get out, through the cooldown and the occurrences
+    after (each cast both, and the one leaving was spent again). It now waits outside until the one
+    leaving is out, then goes in."""
+    town = TownWorld(TOWN, 8, npcs=False)
+    zs = town.zones["lift_upper"]
+    town.add_agent("pia", kind="reactive", routine=[_walk(18, 12, 10_000, "upper")], spawn="square")
+    town.add_agent("ole", kind="reactive", routine=[StepSpec("down", "lift_ground", "ground")], spawn="square")
+    pia, ole = town.people["pia"], town.people["ole"]
+    pia.level, pia.cell = "upper", (8, 7)
+    ole.level, ole.cell = "upper", (8, 9)  # the lobby's way out
+    zs.spent.add("pia")
+    zs.ready_at = 200  # cooling down
+    for _ in range(40):
+        town.step({})
+    assert pia.cell not in zs.spec.area  # out, while the lift still cooled down
+    assert ole.cell in zs.spec.area  # and ole went in after
