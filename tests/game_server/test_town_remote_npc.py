@@ -10,6 +10,7 @@ answered the last frame, so a run is a function of the seed and of what clients 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import subprocess
@@ -242,13 +243,22 @@ def test_a_hostile_holder_changes_no_occurrence_and_no_log(tmp_path):
                     await ws.send(json.dumps({"type": "act", "action": "north", "zone": "x"}))  # zone without the rest
                     for _ in bad + [0, 0]:
                         codes.append((await recv_until(ws, lambda m: m["type"] == "error"))["code"])
+                    # the server's message bucket (20 a second, bursts of 40) refills: these are refused for
+                    # what they say, not for their rate (the flood below is that)
+                    await asyncio.sleep(0.3)
                 if i == 250:  # a flood: refused past the bucket, then the connection is closed
-                    with pytest.raises(ConnectionClosed):
+
+                    async def drain() -> None:  # read what the server sends, so that its close gets through
+                        with contextlib.suppress(ConnectionClosed):
+                            while True:
+                                await ws.recv()
+
+                    reader = asyncio.create_task(drain())
+                    with contextlib.suppress(ConnectionClosed):
                         for _ in range(400):
                             await ws.send(json.dumps({"type": "act", "action": "zzz"}))
                             await asyncio.sleep(0)
-                        await asyncio.wait_for(ws.wait_closed(), TIMEOUT)
-                        await ws.recv()
+                    await asyncio.wait_for(reader, TIMEOUT)
                     assert ws.close_code == 1008
                     await asyncio.sleep(0.05)
                     assert host.people["courier"].member is None  # dropped (held for a reconnect): the routine walks it
