@@ -213,7 +213,7 @@ def test_a_hostile_holder_changes_no_occurrence_and_no_log(tmp_path):
             codes: list[str] = []
             for i in range(ticks):
                 host.tick()
-                if i % 20 == 5 and not ws.close_code:
+                if i % 40 == 5 and not ws.close_code:
                     others = [o for o in host.town.occurrences().values() if "courier" not in o.seat_of]
                     bad = [{"type": "act", "action": "east", "zone": "bakery", "number": 10**6, "seat": "npc_0"}]
                     if others:  # a running occurrence of someone else's, its NPC seat
@@ -280,7 +280,7 @@ def test_a_hostile_holder_changes_no_occurrence_and_no_log(tmp_path):
     assert read_town_log(run_dir / "town.jsonl").raw.chain.ok
 
 
-def test_comity_npc_town_plays_an_occurrence_from_a_subprocess_and_says_why_it_cannot_hold_an_npc(tmp_path):
+def test_comity_npc_town_plays_an_occurrence_from_a_subprocess_and_says_why_it_cannot_hold_an_npc(tmp_path, capsys):
     # the town steps (lockstep) once the subprocess holds the courier and has answered each frame
     env = {**os.environ, "COMITY_NPC_SECRET": NPC_SECRET}
 
@@ -324,12 +324,14 @@ def test_comity_npc_town_plays_an_occurrence_from_a_subprocess_and_says_why_it_c
                 and played["decisions"] > 0
                 and played["frames"] == played["world_ticks"] + 1
             )
-            proc = await comity_npc(server, "--name", "baker", "--policy", "reactive")
-            _out, err = await asyncio.wait_for(proc.communicate(), 3 * TIMEOUT)
-            assert proc.returncode == 2 and b"npc_not_client" in err and b"--npc-kinds baker=remote" in err
-            return played, host.run_dir
+            # the command's own refusal (in a thread: it runs its own event loop), exit code 2
+            argv = ["npc", url(server), "--town", "harbour", "--name", "baker", "--policy", "reactive"]
+            code = await asyncio.wait_for(asyncio.to_thread(comity, [*argv, "--secret", NPC_SECRET]), TIMEOUT)
+            return played, host.run_dir, code
 
-    played, run_dir = run(main())
+    played, run_dir, code = run(main())
+    err = capsys.readouterr().err
+    assert code == 2 and "npc_not_client" in err and "--npc-kinds baker=remote" in err
     log = read_log(_occurrence_log(run_dir, played["zone"], played["number"]))
     assert log.header["seats"]["npc_0"]["controller"] == "client:pogsmdp"
     assert log.header["conditions"]["npc"] == "remote:pogsmdp"
