@@ -277,6 +277,40 @@ class ScriptedPlayer:
                 return Action.STAY
         return act
 
+    def _round_standing(self, world: World, step: Action, region: str) -> Action:
+        """``step`` (one toward ``region``), or, when it goes into someone who stood still on the
+        last tick, the first step of a shortest path to ``region`` around every agent standing
+        anywhere (``step`` when there is no such path). The shortest step alone does not go round:
+        a boarder behind a passenger who stepped off and stood still on the way to the door pushed
+        into them until the door closed (the town's lifts, where the boarder waits on the door's
+        column)."""
+        if step == Action.STAY:
+            return step
+        me = world.agents[self._me]
+        j = world.map.step_to[me.cell][step]
+        other = world._occupied.get(j) if j >= 0 else None
+        if other is None or other == self._me or world.agents[other].still_ticks < 1:
+            return step
+        avoid = {c for c, i in world._occupied.items() if i != self._me} | set(world._blocked_cells)
+        target = [c for c in world.map.regions.get(region, frozenset()) if c not in avoid]
+        dist = {c: 0 for c in target}
+        frontier = list(target)
+        while frontier and me.cell not in dist:
+            nxt: list[int] = []
+            for c in frontier:
+                for k in world.map.step_to[c][1:5]:
+                    if k >= 0 and k not in dist and k not in avoid:
+                        dist[k] = dist[c] + 1
+                        nxt.append(k)
+            frontier = nxt
+        if me.cell not in dist:
+            return step
+        for a in _MOVES:
+            k = world.map.step_to[me.cell][a]
+            if k >= 0 and dist.get(k, UNREACHABLE) < dist[me.cell]:
+                return a
+        return step
+
     # ------------------------------------------------------------------ conventions
 
     def _goal(self, world: World, rng: np.random.Generator) -> Action:
@@ -324,7 +358,7 @@ class ScriptedPlayer:
                     return self._clear_of(world, doorway, 1)  # someone waiting by the door: let them off
                 if a.still_ticks < self._patience:
                     return Action.STAY  # not sure yet: let them off first
-        return self._toward(world, cabin)
+        return self._round_standing(world, self._toward(world, cabin), cabin)
 
     def _bridge(self, world: World, rng: np.random.Generator) -> Action:
         me = world.agents[self._me]

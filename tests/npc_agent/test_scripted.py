@@ -231,3 +231,33 @@ def test_a_browser_leaving_the_shop_walks_around_someone_standing_in_its_way(que
             out_at = w.tick
     assert out_at is not None  # out, around the NPC
     assert w.agent("npc_0").cell == w.map.index(9, 8)  # never pushed
+
+
+def _board_from(elevator, seed: int, placement: dict, intentions: dict) -> World:
+    w = World(elevator, seed)
+    w.place(placement, intentions=intentions)
+    ctl = fill_seats(elevator)
+    rng = np.random.default_rng(seed)
+    while not w.done:
+        w.step({s: c.act(w, rng) for s, c in ctl.items()})
+    return w
+
+
+def test_boarder_walks_around_a_passenger_who_got_off_and_stands_on_its_way(elevator):
+    """In the town the boarder is cast where it steps into the lobby, on the door's column
+    ((4, 6) here); a passenger who got off cleared the doorway straight south onto (4, 5) and
+    stood there. The shortest step (north, into them) was all the boarder tried until the door
+    closed: 16 of the reactive NPC's 57 lift boardings in the town arena failed so."""
+    w = _board_from(elevator, 0, {"npc_0": (4, 6), "player_0": (4, 5)}, {"player_0": "exit"})
+    out = w.outcome()["agents"]
+    assert out["npc_0"]["goal_reached"] and out["player_0"]["goal_reached"]
+    assert w.agent("player_0").cell == w.map.index(4, 5)  # the passenger was not pushed: the boarder went round
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_boarder_on_the_doors_column_boards_after_a_passenger_gets_off(elevator, seed):
+    """The town's start (the boarder at the lobby's way in, below the door; the passenger in the
+    cabin, getting off): both reach their goals before the door closes."""
+    w = _board_from(elevator, seed, {"npc_0": (4, 6), "player_0": (2, 1)}, {"player_0": "exit"})
+    out = w.outcome()["agents"]
+    assert out["npc_0"]["goal_reached"] and out["player_0"]["goal_reached"], w.end_reason
