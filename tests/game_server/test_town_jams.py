@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 
+from bench import town_bakery_door
 from game_server.town import TownWorld
 from game_server.town.paths import Walker
 from game_server.world.maps import Action, GameMap
@@ -24,27 +25,13 @@ def test_five_agents_queueing_for_the_bakery_door_go_in_two_at_a_time() -> None:
     cooled down the first in stood in the door (its goal) with the others behind it, so each
     occurrence cast one person: five took five occurrences. Now the first steps in off the door
     when someone waits behind it, and the occurrence after the cooldown casts both."""
-    town = TownWorld(TOWN, 0, npcs=False)
-    ids = ["a", "b", "c", "d", "e"]
-    for i, pid in enumerate(ids):
-        kind, role = ("reactive", "npc") if pid == "e" else ("scripted:polite", "person")
-        bakery = StepSpec("bakery", "bakery", "ground")
-        town.add_agent(pid, kind=kind, role=role, spawn="square", routine=[bakery, _walk(24 + 2 * i, 24, 400)])
-    done: dict[str, int] = {}
-    casts: list[dict[str, str]] = []
-    for _ in range(700):
-        for ev in town.step({}):
-            if ev.type == "occurrence_started" and ev.zone == "bakery":
-                casts.append(dict(ev.cast))
-        done.update({pid: town.tick for pid in ids if pid not in done and town.agents[pid].routine.completed})
-        if len(done) == len(ids):
-            break
-    assert set(done) == set(ids)  # everyone bought their bread
-    people = [sorted(p for p in c if p != "e") for c in casts]
+    r = town_bakery_door.run(0, ticks=700)  # the bench's five agents: a-d scripted people, e a reactive NPC
+    done, casts = r["done"], r["casts"]
+    assert set(done) == set("abcde")  # everyone bought their bread
+    people = [[p for p in c if p != "e"] for c in casts]
     assert [len(p) for p in people] == [0, 2, 2]  # the NPC first (it came first), then two people each time
     assert max(done.values()) < 400  # three occurrences and two cooldowns (five took ~560-670 ticks)
-    blocked = sum(town.agents[p].walker.blocked_ticks for p in ids)
-    assert blocked < 100  # (~170-200 ticks when each stood in the door behind the next)
+    assert r["blocked"] < 100  # (~170-200 ticks when each stood in the door behind the next)
 
 
 def test_two_agents_crossing_a_bridge_as_it_cools_down_do_not_meet_on_it() -> None:
