@@ -16,6 +16,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -194,6 +195,11 @@ def test_the_same_policy_npc_in_process_and_remote_plays_the_same_occurrence_on_
     assert occ.header["seats"]["npc_0"]["controller"] == "client:pogsmdp"  # and it was the remote that played
 
 
+def _act_in(occ: Any, action: str, seat: str) -> dict[str, Any]:
+    """An ``act`` naming the running occurrence ``occ`` and ``seat``."""
+    return {"type": "act", "action": action, "zone": occ.zone.id, "number": occ.number, "seat": seat}
+
+
 def test_a_hostile_holder_changes_no_occurrence_and_no_log(tmp_path):
     # the same town run twice: with nobody holding the courier (its seats stand still, its routine walks
     # it), and with a hostile holder sending garbage, acts for occurrences and seats it does not play,
@@ -217,26 +223,10 @@ def test_a_hostile_holder_changes_no_occurrence_and_no_log(tmp_path):
                     others = [o for o in host.town.occurrences().values() if "courier" not in o.seat_of]
                     bad = [{"type": "act", "action": "east", "zone": "bakery", "number": 10**6, "seat": "npc_0"}]
                     if others:  # a running occurrence of someone else's, its NPC seat
-                        bad.append(
-                            {
-                                "type": "act",
-                                "action": "west",
-                                "zone": others[0].zone.id,
-                                "number": others[0].number,
-                                "seat": "npc_0",
-                            }
-                        )
+                        bad.append(_act_in(others[0], "west", "npc_0"))
                     mine = [o for o in host.town.occurrences().values() if "courier" in o.seat_of]
                     if mine:  # its own occurrence, a seat it does not play
-                        bad.append(
-                            {
-                                "type": "act",
-                                "action": "north",
-                                "zone": mine[0].zone.id,
-                                "number": mine[0].number,
-                                "seat": "player_9",
-                            }
-                        )
+                        bad.append(_act_in(mine[0], "north", "player_9"))
                     for m in bad:
                         await ws.send(json.dumps(m))
                     await ws.send("{not json")
